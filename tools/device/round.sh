@@ -2,6 +2,7 @@
 #   source tools/device/setup.sh; bash tools/device/round.sh STAGE [SECONDS]
 # Writes text/JSON into $OUT (the device tool brings it back). Stages, each under ~9 minutes on an H100/H200:
 #   suite    batched_diag.py, the default test suite on cuda:0, determinism.py
+#   quick    batched_diag.py and the restart / batched / checkpoint tests
 #   ladder   the Wilkins Taylor ladders (quad / triangle / polygon, 12-24-48 across, 252 and 402 m/s)
 #   bench    bench_sph, bench_wilkins, bench_batched (float32, float64)
 #   local    local_steps.py at 48 across (80 us) and 400 across (1e6 cells, 0.5 us)
@@ -16,6 +17,12 @@ case $stage in
     T 300 python3 -m pytest "$REPO/tests" -q -p no:cacheprovider -rfE --junitxml="$out/suite.xml" > "$out/suite.txt" 2>&1
     tail -5 "$out/suite.txt"; grep -E "^(FAILED|ERROR)" "$out/suite.txt" | head -40
     T 90 python3 "$REPO/tools/device/determinism.py" "$REPO" $dev 2>&1 | tee "$out/determinism.txt"
+    ;;
+  quick)  # the batch diagnosis, then only the tests changed since the last GPU run (restart, batched, hard)
+    T 120 python3 "$REPO/tools/device/batched_diag.py" "$REPO" $dev 150 2>&1 | grep -v "^Module" | tee "$out/batched_diag.txt"
+    T 240 python3 -m pytest "$REPO/tests" -q -p no:cacheprovider -rfExX -k "restart or batched or checkpoint" \
+      > "$out/quick.txt" 2>&1
+    tail -5 "$out/quick.txt"; grep -E "^(FAILED|ERROR|XPASS)" "$out/quick.txt" | head -40
     ;;
   ladder)
     for m in polygon:280 quad:120 triangle:120; do
