@@ -3,6 +3,7 @@
 # Writes text/JSON into $OUT (the device tool brings it back). Stages, each under ~9 minutes on an H100/H200:
 #   suite    batched_diag.py, the default test suite on cuda:0, determinism.py
 #   quick    batched_diag.py and the restart / batched / checkpoint tests
+#   hard     tests/hard at the large sizes, slow ones included (HARD_K: a -k expression)
 #   ladder   the Wilkins Taylor ladders (quad / triangle / polygon, 12-24-48 across, 252 and 402 m/s)
 #   bench    bench_sph, bench_wilkins, bench_batched (float32, float64)
 #   local    local_steps.py at 48 across (80 us) and 400 across (1e6 cells, 0.5 us)
@@ -23,6 +24,11 @@ case $stage in
     T 240 python3 -m pytest "$REPO/tests" -q -p no:cacheprovider -rfExX -k "restart or batched or checkpoint" \
       > "$out/quick.txt" 2>&1
     tail -5 "$out/quick.txt"; grep -E "^(FAILED|ERROR|XPASS)" "$out/quick.txt" | head -40
+    ;;
+  hard)  # the hard cases at their large sizes (tests/hard/conftest.py), slow ones included, one line per test
+    WARP_IMPACT_HARD_LARGE=1 T "$budget" python3 -m pytest "$REPO/tests/hard" -v -p no:cacheprovider -rfExX \
+      -m "slow or not slow" ${HARD_K:+-k "$HARD_K"} --durations=0 2>&1 | tee "$out/hard_large.txt" | grep -E "PASS|FAIL|ERROR|XPASS|xfail|XFAIL|SKIP"
+    tail -3 "$out/hard_large.txt"
     ;;
   ladder)
     for m in polygon:280 quad:120 triangle:120; do
