@@ -80,7 +80,10 @@ SEEDS = {
     "sph_block": _block("sph"),
     "wilkins_polygon": _block("wilkins", "polygon", "axisymmetric"),
     "mesh_file": MESH_SCENE,
+    "molten_drop": (ROOT / "scenarios" / "hard_molten_drop.toml").read_text(),  # heat, particle shift, contact
+    "rings": _block("sph") + "\n[numerics]\nartificial_stress = 0.3\n",  # the numerics keys of the hard cases
 }
+SEEDS["two_bodies"] += 'sph_surface = "disks"\n'  # an explicit SPH contact surface (its key is checked too)
 assert 'type = "mesh"' in MESH_SCENE
 
 # keys whose absence must be refused (the seeds use no material library)
