@@ -86,7 +86,7 @@ SEEDS = {
 SEEDS["two_bodies"] += 'sph_surface = "disks"\n'  # an explicit SPH contact surface (its key is checked too)
 assert 'type = "mesh"' in MESH_SCENE
 
-# keys whose absence must be refused (the seeds use no material library)
+# keys whose absence must be refused (a material's own keys not where it names a library entry)
 REQUIRED = {("scene",), ("body",), ("scene", "name"), ("scene", "geometry"), ("scene", "end_time"),
             ("scene", "precision"), ("body", "*", "name"), ("body", "*", "material"), ("body", "*", "method"),
             ("body", "*", "shape"), ("body", "*", "shape", "type"), ("material", "*", "name"),
@@ -199,7 +199,8 @@ def mutate(data, doc, taken):
         del parent[key]
         if isinstance(parent, list):
             return sp[:1] in {("body",)} and not parent  # deleting the only body
-        return sp in REQUIRED
+        library = path[0] == "material" and len(path) == 3 and "library" in parent  # the library fills it in
+        return sp in REQUIRED and not library
     if op == "unknown" and isinstance(node, dict):
         new_key = data.draw(st.sampled_from(["zz_unknown", "spacingg", "Name", " "]), label="new key")
         if new_key in node:
@@ -369,6 +370,28 @@ def test_broken_toml_and_mesh_files_are_refused_cleanly(harness, data):
         seed = data.draw(st.sampled_from(sorted(SEEDS)), label="seed")
         check_refused(run(mutate_text(data, SEEDS[seed]), _gmsh() if seed == "mesh_file" else None), False,
                       mesh=seed == "mesh_file")
+
+
+# Found by the big run (WARP_IMPACT_FUZZ_EXAMPLES=20000): Python's float ** 2 raises OverflowError past
+# 1.34e154 where a product gives inf (a traceback, once, in the scene check and the bulk modulus); and deleting a
+# library material's own key, which the library fills in (the harness thought it must be refused).
+FOUND = [("mixture", ("body", 0, "shape", "radius"), 1.3407807929942597e154),
+         ("taylor", ("material", 0, "eos", "c0"), 1.3407807929942597e154),
+         ("molten_drop", ("material", 0, "strength"), None)]
+
+
+@pytest.mark.parametrize("seed,path,value", FOUND)
+def test_inputs_found_by_the_big_run(harness, seed, path, value):
+    run, _ = harness
+    doc = tomllib.loads(SEEDS[seed])
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    if value is None:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    check_refused(run(to_toml(doc)), False)
 
 
 def test_seeds_are_valid(harness):

@@ -58,7 +58,7 @@ def in_region(region, pts: np.ndarray) -> np.ndarray:
         (ox, oy), (lx, ly) = region.origin, region.size
         return (pts[:, 0] >= ox) & (pts[:, 0] <= ox + lx) & (pts[:, 1] >= oy) & (pts[:, 1] <= oy + ly)
     if region.type == "disk":
-        return np.sum((pts - np.asarray(region.center)) ** 2, axis=1) <= region.radius**2
+        return np.sum((pts - np.asarray(region.center)) ** 2, axis=1) <= region.radius * region.radius
     return geometry.points_in_polygon(pts, np.asarray(region.vertices, dtype=np.float64))
 
 
@@ -189,8 +189,9 @@ class ConductionStage:
             if th is None or th.conductivity <= 0 or not b.spacing:
                 continue
             alpha = th.conductivity / (scene.material(b.material).density * th.specific_heat)
-            c = kt.SPH_STABILITY * scene.numerics.smoothing_length**2 if b.method == "sph" else 0.25
-            dt = min(dt, c * b.spacing**2 / alpha)
+            h = scene.numerics.smoothing_length
+            c = kt.SPH_STABILITY * h * h if b.method == "sph" else 0.25
+            dt = min(dt, c * b.spacing * b.spacing / alpha)
         return dt
 
     def _setup(self, th_clock):

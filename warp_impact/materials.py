@@ -27,7 +27,7 @@ def bulk_modulus(mat) -> float:
     """Small-strain bulk modulus K (Pa) of a material's EOS."""
     if mat.eos.type in ("linear", "mixture"):  # a mixture's: the Reuss bound
         return mat.eos.bulk_modulus
-    return mat.density * mat.eos.c0**2
+    return mat.density * mat.eos.c0 * mat.eos.c0  # inf, not OverflowError, for absurd inputs
 
 
 def longitudinal_speed(mat) -> float:

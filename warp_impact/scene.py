@@ -694,7 +694,7 @@ def _resolve_mixture(m: Material, materials: Mapping[str, Material], physics: Ph
                        path=("mixture", "components"))
     if len(comps) == 1:  # exactly the component
         return dataclasses.replace(comps[0], name=m.name, source=m.source or comps[0].source, mixture=mix)
-    k = [c.density * c.eos.c0 ** 2 if c.eos.type == "mie_gruneisen" else c.eos.bulk_modulus for c in comps]
+    k = [c.density * c.eos.c0 * c.eos.c0 if c.eos.type == "mie_gruneisen" else c.eos.bulk_modulus for c in comps]
     gamma = _mx.grueneisen(y, rho, [c.eos.gamma0 for c in comps]) if d["rule"] == "additive_hugoniot" else 0.0
     thermal = None
     if all(c.thermal is not None for c in comps):
@@ -966,7 +966,7 @@ def _shape_area(shape: Shape) -> float:
     if shape.type == "rectangle":
         return shape.size[0] * shape.size[1]
     if shape.type == "disk":
-        return math.pi * shape.radius ** 2
+        return math.pi * shape.radius * shape.radius  # inf, not OverflowError, for absurd radii
     v = shape.vertices
     return 0.5 * abs(sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1])))
 
