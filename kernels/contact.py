@@ -612,6 +612,69 @@ def build_contact(scalar):
         v_out[k] = pt_v[k] + dj * inv_m
         x_out[k] = pt_x[k] + wp.vec2d(f64(dx[0] * inv_m), f64(dx[1] * inv_m))
 
+    @func
+    def penalty_sum(grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+                    pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+                    pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
+                    stiffness: wp.array(dtype=scalar), i: int):
+        """(force on particle i, its half of its pairs' energy) from the penalty pairs: every particle j of a
+        body in a penalty pair with i's (penalty[b_i, b_j] = 1) whose disk overlaps i's, by
+        delta = r_i + r_j - |x_i - x_j| > 0, pushes along x_i - x_j with k_ij delta, the pair's potential
+        k_ij delta^2 / 2, k_ij = k_i k_j / (k_i + k_j) (the two half-layers in series). The same floating-point
+        operations in either order: the pair's forces are equal and opposite to the bit."""
+        f = wp.vec2d(f64(0.0), f64(0.0))
+        e = f64(0.0)
+        bi = pt_body[i]
+        xi = pt_x[i]
+        ri = f64(pt_radius[i])
+        ki = f64(stiffness[i])
+        q = wp.hash_grid_query(grid, pt_x3[i], radius)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            if pt_kind[j] != KIND_PARTICLE:
+                continue
+            bj = pt_body[j]
+            if bj == bi or penalty[bi * n_bodies + bj] == 0:
+                continue
+            d = xi - pt_x[j]
+            dist = wp.length(d)
+            d0 = ri + f64(pt_radius[j])
+            if dist < d0 and dist > f64(0.0):
+                kj = f64(stiffness[j])
+                k = ki * kj / (ki + kj)
+                delta = d0 - dist
+                f = f + d * (k * delta / dist)
+                e = e + f64(0.25) * k * delta * delta
+        return f, e
+
+    @kernel
+    def penalty_force(
+        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        mass: wp.array(dtype=scalar),
+        acc: wp.array(dtype=vec2),
+    ):
+        """[[contact]] normal = "penalty": adds the penalty pairs' force on particle i (penalty_sum) over its
+        carried mass to its acceleration a^n (the leapfrog then integrates a conservative force)."""
+        i = wp.tid()
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        inv_m = f64(1.0) / f64(mass[i])
+        acc[i] = acc[i] + vec2(scalar(f[0] * inv_m), scalar(f[1] * inv_m))
+
+    @kernel
+    def penalty_energy(
+        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        slot: int, totals: wp.array2d(dtype=wp.float64),
+    ):
+        """Each particle's half of its penalty pairs' potential energy, added to its body's totals[., slot]."""
+        i = wp.tid()
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        if e > f64(0.0):
+            wp.atomic_add(totals, pt_body[i], slot, e)
+
     @kernel
     def scatter_particles(axisym: int, pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
                           x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):

@@ -95,6 +95,8 @@ def role_tables(scene, pairs):
     smooth = np.zeros((B, B), dtype=np.int32)
     for (i, j), c in pairs.items():
         mi, mj = scene.bodies[i].method, scene.bodies[j].method
+        if c.normal == "penalty":  # no kinematic pass: pair forces (penalty_tables)
+            continue
         if c.master:
             m = names.index(c.master)
             s = j if m == i else i
@@ -112,6 +114,16 @@ def role_tables(scene, pairs):
         if c.sph_mass == "carried":
             carried[[i, j]] = True
     return role, corner, friction, carried, smooth
+
+
+def penalty_tables(scene, pairs):
+    """penalty[B, B] = 1 for the pairs with ``normal = "penalty"`` (both SPH: the scene loader refuses others)."""
+    B = len(scene.bodies)
+    pen = np.zeros((B, B), dtype=np.int32)
+    for (i, j), c in pairs.items():
+        if c.normal == "penalty":
+            pen[i, j] = pen[j, i] = 1
+    return pen
 
 
 class ContactSet:
@@ -205,8 +217,49 @@ class ContactSet:
         self.grid = wp.HashGrid(dims, dims, 1, device=device)
         self.surface_below = scalar(SURFACE_BELOW)
         self.n_bodies = len(scene.bodies)
+        pen = penalty_tables(scene, self.pairs)
+        self.penalty_on = bool(pen.any())
+        if self.penalty_on:
+            self._penalty_layout(scene, pen, arr, f)
         if self.heat:
             self._heat_layout(heat_role, mesh, node_of, np.concatenate(nxt).astype(np.int32), arr, seg_max)
+
+    def _penalty_layout(self, scene, pen, arr, f):
+        """Arrays of the penalty pairs: the pair table and each particle's stiffness k_i = m_i c_i^2 / (2 r_i^2)
+        (m the carried mass, r half the spacing, c^2 = K / rho0 of its material: the stiffness K A / r of its
+        half-layer of facet area A = m / (2 rho0 r)); the query reaches the largest disk sum."""
+        from .materials import bulk_modulus
+
+        p = self.p
+        c2 = np.array([bulk_modulus(m) / m.density for m in scene.materials])  # material id = index in scene.materials
+        m = p.mass.numpy().astype(np.float64)
+        r = p.half_spacing.numpy().astype(np.float64)
+        k = m * c2[p.mat_id.numpy()] / (2.0 * r * r)
+        self.penalty = arr(pen.ravel(), int)
+        self.stiffness = arr(k.astype(f), self.scalar)
+        self.r_penalty = 2.0 * float(r.max()) * (1.0 + 1e-6)
+
+    def launch_penalty(self):
+        """[[contact]] normal = "penalty": the pair forces at x^n, added to the particles' a^n (after forces,
+        before the kick), over the contact grid built here at x^n."""
+        K, p, d = self.K, self.p, self.device
+        self._gather_points()
+        self.grid.build(self.x3, self.r_slave)
+        wp.launch(K.penalty_force, p.n,
+                  inputs=[self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body,
+                          self.radius, self.x[0], self.x3, self.stiffness, p.mass, p.acc], device=d)
+
+    def penalty_totals(self, totals, slot):
+        """Adds the penalty pairs' potential energy at the current positions to the bodies' totals[:, slot]
+        (half of each pair to each side; host-called with the totals)."""
+        if not self.penalty_on:
+            return
+        K, p, d = self.K, self.p, self.device
+        self._gather_points()
+        self.grid.build(self.x3, self.r_slave)
+        wp.launch(K.penalty_energy, p.n,
+                  inputs=[self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body,
+                          self.radius, self.x[0], self.x3, self.stiffness, slot, totals], device=d)
 
     def _heat_layout(self, heat_role, mesh, node_of, nxt, arr, seg_max):
         """Arrays of the heat exchange across contacts (kernels/thermal.py): the facets' pairs h_a, the cell
@@ -282,6 +335,8 @@ class ContactSet:
         then the facets in thermal contact at the corrected positions (the next step's conduction uses them)."""
         K, p, m, d = self.K, self.p, self.m, self.device
         x, v = self.x, self.v
+        if not self.passes and not self.heat:  # penalty pairs only: their forces act in launch_penalty
+            return
         self._gather_points()
         self.grid.build(self.x3, self.r_slave)
         if self.smooth_on:  # the SPH surface's normals and planes at the gathered positions (both passes use them)

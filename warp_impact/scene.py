@@ -50,7 +50,7 @@ Documented defaults (echoed into summary.json through :func:`scene_to_dict`):
   cell centroids) are held at ``temperature`` (needs ``physics.thermal`` and a conductivity > 0;
   ``velocity`` is not applied yet and is refused by the solver). Free surfaces are adiabatic.
 - ``[[contact]]``: ``friction = 0``, ``corner = "study"``, ``master = ""`` (the default rule),
-  ``sph_mass = "carried"``, ``sph_surface = "smooth"``, ``heat`` unset: ``"perfect"`` when ``physics.thermal`` and both bodies'
+  ``sph_mass = "carried"``, ``sph_surface = "smooth"``, ``normal = "kinematic"``, ``heat`` unset: ``"perfect"`` when ``physics.thermal`` and both bodies'
   materials conduct (``thermal.conductivity > 0``), else ``"none"``; an explicit ``"perfect"`` without
   that is refused.
 - ``[[initial]]`` (optional, any number): ``body``, ``region`` (rectangle / disk / polygon),
@@ -281,6 +281,7 @@ class Contact:
     sph_surface: str = "smooth"        # an SPH master's surface: "smooth" (tangent planes) | "disks" (union of disks)
     heat: str = ""                     # "perfect" | "none" (adiabatic) | "" = perfect when both conduct (heat_on)
     name: str = ""
+    normal: str = "kinematic"          # normal response: "kinematic" (Johnson's correction) | "penalty" (SPH-SPH only)
 
 
 @dataclass(frozen=True)
@@ -768,7 +769,10 @@ _CONTACT = {
     "sph_surface": _F(_enum("smooth", "disks"), "smooth"),
     "heat": _F(_enum("perfect", "none"), ""),
     "name": _F(_text(), ""),
+    "normal": _F(_enum("kinematic", "penalty"), "kinematic"),
 }
+# keys of a [[contact]] that the kinematic correction reads and a penalty pair has no use for (refused with it)
+_PENALTY_REFUSES = ("master", "corner", "sph_mass", "sph_surface")
 
 
 def _device_check() -> _Check:
@@ -1163,6 +1167,19 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
                 raise _Bad("a pair not given by another [[contact]]", list(c.bodies), path=("bodies",))
             if physics.contact == "off":
                 raise _Bad('no [[contact]] while [physics] contact = "off"', kind="text", path=("bodies",))
+            if c.normal == "penalty":
+                for name in c.bodies:
+                    if bodies[name].method != "sph":
+                        raise _Bad(f'"kinematic" (normal = "penalty" is implemented between two SPH bodies only; body '
+                                   f'{name!r} has method = "{bodies[name].method}")', c.normal, path=("normal",))
+                if c.friction > 0:
+                    raise _Bad('0 with normal = "penalty" (its pair forces are frictionless; friction is the '
+                               'kinematic contact\'s)', c.friction, path=("friction",))
+                for key in _PENALTY_REFUSES:
+                    if isinstance(entry, Mapping) and key in entry:
+                        raise _Bad(f'no {key} with normal = "penalty" (it sets the kinematic correction; a penalty '
+                                   "pair is symmetric and acts between the particles' disks with their carried masses)",
+                                   kind="text", path=(key,))
             if c.heat == "perfect":
                 ths = [materials[bodies[n].material].thermal for n in c.bodies]
                 if not physics.thermal or any(t is None or t.conductivity <= 0 for t in ths):

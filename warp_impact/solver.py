@@ -205,6 +205,8 @@ class Solver:
             self.launch_sph_forces()
             if self.contact:
                 self._effective_masses()
+                if self.contact.penalty_on:  # [[contact]] normal = "penalty": the pair forces join a^n
+                    self.contact.launch_penalty()
         if self.features.local:
             wp.launch(kc.choose_dt_local, 1, inputs=[self.clock, self.counters], device=d)
         else:
@@ -447,6 +449,8 @@ class Solver:
                         p.eps_p, p.w_plastic, p.temp, p.peak_p, p.peak_t, p.meff, p.impulse, self.totals],
                 device=d,
             )
+        if p and self.contact is not None and self.contact.penalty_on:  # the pairs' springs: internal energy
+            self.contact.penalty_totals(self.totals, ks.TOT_IE)
         if m:
             wp.launch(KW.node_totals, m.n_nodes, inputs=[m.node_body, m.node_mass, m.x, m.v, m.impulse, self.totals],
                       device=d)
