@@ -237,3 +237,60 @@ def test_float32_contact_matches_float64(device):
         _, _, t = run_to_end(bars("sph", "wilkins", bulk=NU0, precision=prec), device)
         v[prec] = t[1, kc.TOT_PX] / t[1, kc.TOT_MASS]
     assert abs(v["float32"] - v["float64"]) < 0.005 * abs(v["float64"])
+
+
+PENALTY = '[[contact]]\nbodies = ["left", "right"]\nnormal = "penalty"\n'
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_penalty_bars_bounce_elastically(device, precision):
+    """``normal = "penalty"`` (kernels/contact.py: penalty_sum): two identical elastic SPH bars closing at 2 x 20
+    m/s (Poisson's ratio 0: a 1D impact, 32 particles along each bar, 2.6 L / c_p). A conservative pair potential
+    integrated by the leapfrog like the stress forces: the total (the springs' energy in the internal energy)
+    is kept within 0.1 % at 10 stops (measured +0.025 %; the kinematic contact loses 3.5 %, its inelastic first
+    touches, as on a rigid wall); momentum to round-off; the bars bounce apart with equal and opposite
+    velocities (measured 0.946 of the impact speed, kinematic 0.898: the rest rings on in the bars); and the
+    disks overlap by what the stiffness says, the contact stress rho c_p v over the springs' K / spacing (the
+    two half-layers in series): 0.0132 spacing here, measured 0.0139 at its deepest (within 20 %)."""
+    sc = bars("sph", "sph", bulk=NU0, contact=PENALTY, precision=precision)
+    sp = 0.125e-3
+    s = Solver(sc, device=device)
+    assert s.contact.passes == []  # no kinematic pass: the pair acts through forces alone
+    s.prime()
+    t0 = s.body_totals()
+    es, overlap = [], []
+    for k in range(1, 11):
+        s.advance_to(sc.scene.end_time * k / 10)
+        es.append(energy(s.body_totals()) / energy(t0) - 1)
+        x, b = s.p.x.numpy(), s.p.body.numpy()
+        overlap.append(float(x[b == 0, 0].max() - x[b == 1, 0].min()) / sp + 1.0)
+    t = s.body_totals()
+    v = t[:, kc.TOT_PX] / t[:, kc.TOT_MASS]
+    p0 = abs(t0[0, kc.TOT_PX])
+    tol = 1e-12 if precision == "float64" else 1e-5
+    assert abs(t[:, kc.TOT_PX].sum()) < tol * p0
+    assert v[0] < -0.9 * 20.0 and v[1] > 0.9 * 20.0 and abs(v[0] + v[1]) < 1e3 * tol * abs(v[0])
+    assert max(abs(e) for e in es) < 1e-3, es
+    c_p = ((NU0 + 4.0 / 3.0 * 80e9) / 7800.0) ** 0.5
+    expect = 7800.0 * c_p * 20.0 / NU0
+    assert 0.8 * expect < max(overlap) < 1.2 * expect, (max(overlap), expect)
+
+
+def test_penalty_is_refused_where_it_does_not_apply():
+    """``normal = "penalty"`` is implemented between two SPH bodies: a mesh body, friction, or a key of the
+    kinematic correction (master, corner, sph_mass, sph_surface) with it stop at load, naming the key. The
+    default builds nothing of it."""
+    sph = dict(name="left", method="sph", shape=rect(-1e-3, 0, 1e-3, 1e-3), spacing=0.25e-3, velocity=(1, 0))
+    mesh = dict(name="right", method="wilkins", shape=rect(0, 0, 1e-3, 1e-3), spacing=0.25e-3, velocity=(-1, 0))
+    with pytest.raises(SceneError, match='key "normal": expected "kinematic".*between two SPH bodies only.*'
+                                         "body 'right' has method = \"wilkins\""):
+        two_bodies(sph, mesh, contact=PENALTY)
+    other = dict(mesh, method="sph")
+    for extra, words in {"friction = 0.2\n": 'key "friction"', 'master = "left"\n': 'key "master": no master',
+                         'corner = "study"\n': 'key "corner"', 'sph_mass = "carried"\n': 'key "sph_mass"',
+                         'sph_surface = "disks"\n': 'key "sph_surface"', 'normal = "soft"\n': 'key "normal"'}.items():
+        with pytest.raises(SceneError, match=words):
+            two_bodies(sph, other, contact=PENALTY.replace('normal = "penalty"\n', "") + extra
+                       if extra.startswith("normal") else PENALTY + extra)
+    s = Solver(two_bodies(sph, other), device="cpu")
+    assert not s.contact.penalty_on and not hasattr(s.contact, "stiffness")

@@ -149,11 +149,11 @@ RING_ART_STRESS = 0.3  # Gray, Monaghan & Swift's epsilon (their n = 4 is kernel
 
 
 def rings_scene(folder, method="sph", dx=2e-3, precision="float64", end_time=170e-6, gap=2e-3,
-                artificial_stress=None):
+                artificial_stress=None, contact=""):
     """Two rings 'left' and 'right', gap apart on the x axis, closing at 2 x 590 m/s: SPH particles on a
     dx lattice (as PySPH builds them) or a conforming polar quad mesh of cells about dx in size. SPH rings
     take Gray et al.'s artificial stress (epsilon RING_ART_STRESS) unless artificial_stress says otherwise
-    (0: none, the tensile instability's fragments)."""
+    (0: none, the tensile instability's fragments); contact: text appended to the scene (a [[contact]] table)."""
     if artificial_stress is None:
         artificial_stress = RING_ART_STRESS if method == "sph" else 0.0
     numerics = f"\n[numerics]\nartificial_stress = {artificial_stress!r}\n" if artificial_stress else ""
@@ -167,4 +167,4 @@ def rings_scene(folder, method="sph", dx=2e-3, precision="float64", end_time=170
             nt = int(round(np.pi * (RING_IN + RING_OUT) / dx))
             write_mesh(path, *ring_mesh(RING_IN, RING_OUT, max(2, round((RING_OUT - RING_IN) / dx)), nt, (c, 0.0)))
         text += RING_BODY.format(name=name, method=method, file=path, vx=vx)
-    return parse_scene_text(text, "<rubber rings>")
+    return parse_scene_text(text + contact, "<rubber rings>")

@@ -80,19 +80,73 @@ def test_copper_on_copper_at_1200_m_s(device, precision, large):
     assert -0.15 < es[-1] / es[0] - 1 < 0.005, es[-1] / es[0] - 1
 
 
+PENALTY = '\n[[contact]]\nbodies = ["{a}", "{b}"]\nnormal = "penalty"\n'
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the kinematic SPH-SPH contact is inelastic: with the smooth SPH surface "
-                   "(no corrugation: a grazing block now loses 0.10 %) the contact still takes 16.9 % of E0 here "
-                   "and the rest of the scheme returns 3.7 % (the split's O(dt) part); by 4 ns: first touches of "
-                   "arriving particles 5.6 %, particles touching again after parting 4.6 %, the approach that the "
-                   "bulk's kick gives to particles in contact 4.8 %. An SPH sphere on "
-                   "a Wilkins plate loses 4.4 % by 4 ns: 15 first touches, 0.15 % in touches again")
+@pytest.mark.xfail(strict=True, reason="the kinematic SPH-SPH contact is inelastic: it takes 16.9 % of E0 here and the "
+                   "rest of the scheme returns 3.7 % (what a kick adds at the contact surface the next pass removes); "
+                   "the loss converges only in its first nanosecond (to 1 ns: -7.2 / -6.1 / -3.9 % at 8 / 16 / 32 "
+                   "across; 1 to 4 ns: -4.9 / -4.2 / -6.0 %; 20 ns: -13.3 / -12.8 %). The position corrections do "
+                   "no work (the energy is a function of v and e; volumes by continuity): without them -11.6 %. "
+                   "Within 3 %: normal = \"penalty\" (test_copper_on_copper_penalty_energy_within_3_percent)")
 def test_copper_on_copper_energy_within_3_percent(device):
-    """The issue's criterion: total energy within 3 % over the 20 ns (measured -13.2 %; -11.8 % on the union of
-    disks, whose tilted normals remove less of the first touches' approach and turn the rest sideways)."""
+    """The issue's criterion: total energy within 3 % over the 20 ns, with the default kinematic contact
+    (measured -13.2 %; -11.8 % on the union of disks, whose tilted normals remove less of the first touches'
+    approach and turn the rest sideways)."""
     s = Solver(load_scene(SCENARIOS / "hard_cu_on_cu.toml"), device)
     es = run_stops(s)
     assert abs(es[-1] / es[0] - 1) < 0.03
+
+
+def sph_overlap(s, sp):
+    """The deepest overlap of two SPH disks of different bodies (half a spacing each), in spacings."""
+    x, b, r = s.p.x.numpy(), s.p.body.numpy(), s.p.half_spacing.numpy().astype(np.float64)
+    d = np.linalg.norm(x[b == 0][:, None] - x[b == 1][None], axis=2)
+    return float((r[b == 0][:, None] + r[b == 1][None] - d).max()) / sp
+
+
+@pytest.mark.parametrize("precision", ["float64", pytest.param("float32", marks=pytest.mark.slow)])
+def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, precision, large):
+    """The copper case (scenarios/hard_cu_on_cu.toml: 8 across, 20 ns; 32 across with the large flag) with the
+    pair's ``normal = "penalty"`` (kernels/contact.py: a conservative pair potential between the disks of the
+    two bodies' particles, integrated with the stress forces).
+
+    Pass: the issue's criterion, the total energy (the springs' included) within 3 % of E0 at the end; no
+    energy created (never 0.5 % above its lowest so far); it completes finite and jets (> 1.5 R from the axis);
+    no particle of the sphere through the plate (substrate behind every one); the disks overlap by less than
+    half a spacing (the springs' stiffness, K / spacing, puts a contact pressure P at an overlap of P / K
+    spacings: 20-30 GPa against 140 GPa for copper); axial momentum kept to round-off (1e-9 of the sphere's).
+    Measured (this CPU, float64): +0.24 % at 8 across, +0.11 % at 16 (the kinematic contact: -13.3 / -12.8 %),
+    deepest overlap 0.22 / 0.21 spacing, splat 2.9 / 2.8 R; 1.7 / 14 s."""
+    sets = [f'scene.precision="{precision}"']
+    if large:
+        sets += ["body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]
+    text = (SCENARIOS / "hard_cu_on_cu.toml").read_text() + PENALTY.format(a="p", b="s")
+    path = tmp_path / "hard_cu_on_cu_penalty.toml"
+    path.write_text(text)
+    sc = load_scene(path, sets)
+    sp = sc.bodies[0].spacing
+    s = Solver(sc, device)
+    t0 = s.body_totals()
+    overlap, through = [], []
+
+    def check(s):
+        x, b = s.p.x.numpy(), s.p.body.numpy()
+        overlap.append(sph_overlap(s, sp))
+        through.append(not behind(x[b == 0], x[b == 1], sp).all())
+
+    es = run_stops(s, check=check)
+    t = s.body_totals()
+    assert np.isfinite(s.p.x.numpy()).all() and np.isfinite(s.p.v.numpy()).all()
+    assert np.isfinite(s.p.energy.numpy()).all()
+    assert abs(es[-1] / es[0] - 1) < 0.03, es[-1] / es[0] - 1
+    assert largest_gain(es) < 0.005, largest_gain(es)
+    assert t[0, kc.TOT_YMAX] > 1.5 * 2.5e-6, t[0, kc.TOT_YMAX]
+    assert not any(through)
+    assert max(overlap) < 0.5, max(overlap)
+    tol = 1e-9 if precision == "float64" else 1e-5
+    assert abs(t[:, kc.TOT_PX].sum() - t0[:, kc.TOT_PX].sum()) < tol * abs(t0[0, kc.TOT_PX])
 
 
 def components(s, body):
@@ -228,10 +282,11 @@ def ring_state(s, method):
     return vx, float(t[1, kc.TOT_XMIN] - t[0, kc.TOT_XMAX])
 
 
-def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_stress=None):
-    """The criteria of test_rubber_rings_bounce_apart (artificial_stress: rings_scene's)."""
+def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_stress=None, contact=""):
+    """The criteria of test_rubber_rings_bounce_apart (artificial_stress, contact: rings_scene's)."""
     dx = 1e-3 if large else 2e-3
-    s = Solver(rings_scene(tmp_path, method, dx, precision, artificial_stress=artificial_stress), device)
+    s = Solver(rings_scene(tmp_path, method, dx, precision, artificial_stress=artificial_stress, contact=contact),
+               device)
     gaps = []
     es = run_stops(s, every=10e-6, check=lambda s: gaps.append(ring_state(s, method)[1]))
     vx, gap = ring_state(s, method)
@@ -245,7 +300,7 @@ def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_st
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["sph", "wilkins"])
+@pytest.mark.parametrize("method", ["sph", "wilkins", "sph-penalty"])
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_rubber_rings_bounce_apart(tmp_path, device, method, precision, large):
     """Gray, Monaghan & Swift (2001) colliding rubber rings (tests/hard/hard_scenes.py: RINGS), 5 particles or
@@ -260,8 +315,9 @@ def test_rubber_rings_bounce_apart(tmp_path, device, method, precision, large):
     each (79 % of 590), energy -4.0 %; SPH rings (artificial stress) part at 140 us at 416 m/s (70 %), one
     piece each, energy -3.1 % (float32: 418 m/s, -3.5 %); without it they fragment
     (test_rubber_rings_fragment_without_artificial_stress). Energy within 2 %:
-    test_rubber_rings_energy_within_2_percent."""
-    rings_bounce_apart(tmp_path, device, method, precision, large)
+    test_rubber_rings_energy_within_2_percent. "sph-penalty": the SPH rings with ``normal = "penalty"``."""
+    contact = PENALTY.format(a="left", b="right") if method == "sph-penalty" else ""
+    rings_bounce_apart(tmp_path, device, method.split("-")[0], precision, large, contact=contact)
 
 
 @pytest.mark.slow
@@ -273,16 +329,25 @@ def test_rubber_rings_fragment_without_artificial_stress(tmp_path, device, large
     rings_bounce_apart(tmp_path, device, "sph", "float64", large, artificial_stress=0.0)
 
 
+RINGS_INELASTIC = pytest.mark.xfail(strict=True, reason="the kinematic contact is inelastic: each node or particle "
+                                    "that comes into contact loses its normal approach, and the rings touch, part and "
+                                    "touch again; at 5 across SPH (artificial stress 0.3) loses 3.1 % (3.5 % without) "
+                                    "and Wilkins 4.0 %, at 10 across SPH 2.4 % by 200 us (3.7 % without). SPH rings "
+                                    "with normal = \"penalty\": -0.88 %; not implemented for meshes")
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the kinematic contact is inelastic: each node or particle that comes into "
-                   "contact loses its normal approach, and the rings touch, part and touch again; at 5 across "
-                   "SPH (artificial stress 0.3) loses 3.1 % (3.5 % without) and Wilkins 4.0 %, at 10 across SPH "
-                   "2.4 % by 200 us (3.7 % without)")
-@pytest.mark.parametrize("method", ["sph", "wilkins"])
-def test_rubber_rings_energy_within_2_percent(tmp_path, device, method):
+@pytest.mark.parametrize("method, normal", [pytest.param("sph", "kinematic", marks=RINGS_INELASTIC),
+                                            pytest.param("wilkins", "kinematic", marks=RINGS_INELASTIC),
+                                            ("sph", "penalty")])
+def test_rubber_rings_energy_within_2_percent(tmp_path, device, method, normal):
     """The issue's criterion: total energy within 2 % through the bounce (5 across, 170 us; SPH rings with the
-    artificial stress of rings_scene)."""
-    es = run_stops(Solver(rings_scene(tmp_path, method, 2e-3), device), every=10e-6)
+    artificial stress of rings_scene). With the SPH pair's ``normal = "penalty"`` (a conservative pair potential)
+    measured -0.88 % (this CPU, 7 s; -0.43 % at cfl 0.15: the time integration's O(dt) error, where the
+    kinematic contact goes from -3.1 to -2.4 %); the rings part at 417 m/s each (kinematic: 416), one piece each,
+    momentum to 3e-16 of one ring's: test_rubber_rings_bounce_apart with the penalty pair."""
+    contact = PENALTY.format(a="left", b="right") if normal == "penalty" else ""
+    es = run_stops(Solver(rings_scene(tmp_path, method, 2e-3, contact=contact), device), every=10e-6)
     assert abs(es[-1] / es[0] - 1) < 0.02, es[-1] / es[0] - 1
 
 
