@@ -20,7 +20,8 @@ One pass (after the drift, at x^(n+1), v^(n+1/2)):
   0. [SPH bodies with a smooth surface] surface_normals, surface_planes: the
      normals and planes of the SPH surface particles at the gathered
      positions (over the contact grid; both passes use them).
-  1. find_features: every active slave point s finds the nearest surface
+  1. find_features: every slave point s (every point of a slave body, SPH
+     particles inside it too: warp_impact/contact.py) finds the nearest surface
      feature of another body it may contact (a segment a-b of a mesh body,
      or a particle of an SPH body: its plane or its disk), its signed gap g (< 0: penetration),
      normal n and weight w (its position along the segment).
@@ -148,8 +149,9 @@ def build_contact(scalar):
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
         pt_m: wp.array(dtype=scalar), pt_active: wp.array(dtype=int),
     ):
-        """Particle i is contact point i; it acts as a slave when its kernel support is cut (a surface
-        particle: Shepard sum below surface_below)."""
+        """Particle i is contact point i; active = 1 when its kernel support is cut (a surface particle:
+        Shepard sum below surface_below): the smooth surface's normals and the heat facets (every particle
+        is a slave: find_features)."""
         i = wp.tid()
         xi = x[i]
         pt_x[i] = xi
@@ -400,11 +402,10 @@ def build_contact(scalar):
         s_n: wp.array(dtype=vec2), s_gap: wp.array(dtype=scalar), s_fbody: wp.array(dtype=int),
     ):
         """Nearest feature of another body (role[bs, bf] = 1: s is a slave of bf in this pass), its gap and
-        normal; s_a = -1 unless s penetrates (gap < 0)."""
+        normal; s_a = -1 unless s penetrates (gap < 0). Every point is tested, an SPH particle inside its body
+        (pt_active = 0) too: one pressed into a disordered contact surface can have a full support."""
         s = wp.tid()
         s_a[s] = -1
-        if pt_active[s] == 0:
-            return
         n_slave = wp.vec2d(f64(0.0), f64(0.0))
         if pt_plane[s] != 0:
             n_slave = wp.vec2d(f64(pt_nrm[s][0]), f64(pt_nrm[s][1]))

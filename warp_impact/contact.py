@@ -24,13 +24,20 @@ piece of the surface its tangent plane (kernels/contact.py: surface_normals, sur
 SPH surface is flat; "disks" keeps the union of disks of half a spacing, corrugated at the spacing (a
 grazing SPH block on SPH was thrown up at 9 degrees by it; README: Contact between bodies).
 
-SPH surface particles (the slaves of an SPH body): those whose kernel
-support is cut, Shepard sum S = sum_j W_ij A_j < SURFACE_BELOW. S is 1 inside
-a body on a regular lattice (to 0.3 % at h = 1.3 spacing), about 0.5 on a
-flat free surface and 0.75-0.9 one row in; where S < 1 the effective mass
-(eq. 1.30) differs from the carried mass, which is the study's meaning of
-"near the boundary". Every particle, surface or not, is a feature others can
-hit.
+SPH surface particles: those whose kernel support is cut, Shepard sum
+S = sum_j W_ij A_j < SURFACE_BELOW. S is 1 inside a body on a regular
+lattice (to 0.3 % at h = 1.3 spacing), about 0.5 on a flat free surface and
+0.75-0.9 one row in; where S < 1 the effective mass (eq. 1.30) differs from
+the carried mass, which is the study's meaning of "near the boundary". They
+carry the smooth surface's normals and planes and the heat facets. Every
+particle, surface or not, is a slave (tested against the other body's surface)
+and a feature others can hit: particles pressed into a disordered contact
+surface reach S >= 0.95 (up to 1.35 in the copper case at 16 across, 174 of
+the 216 particles touching the other body by 4 ns), and with only the surface
+particles as slaves those passed through the other body's surface (disks
+overlapping by 0.996 spacing; README, hard cases). Testing every particle costs
++37 % of the contact stage there (4.45 against 3.26 ms a step, 2454 particles,
+CPU, launches not captured).
 
 SPH inertia in contact (``sph_mass``): "carried" (default) uses rho V for
 the particle's share of an impulse; "effective" uses M_m of eq. 1.30 (the
@@ -311,8 +318,12 @@ class ContactSet:
         names = [b.name for b in scene.bodies]
         out = []
         for (i, j), c in self.pairs.items():
-            d = {"bodies": [names[i], names[j]], "friction": c.friction, "corner": c.corner,
+            d = {"bodies": [names[i], names[j]], "normal": c.normal, "friction": c.friction, "corner": c.corner,
                  "sph_mass": c.sph_mass, "sph_surface": c.sph_surface, "heat": "perfect" if heat_on(scene, c) else "none"}
+            if c.normal == "penalty":  # the kinematic correction's settings do not apply
+                d = {k: d[k] for k in ("bodies", "normal", "heat")}
+                out.append(d)
+                continue
             d["master"] = c.master or ("(symmetric)" if scene.bodies[i].method == scene.bodies[j].method else
                                        (names[i] if scene.bodies[i].method == "wilkins" else names[j]))
             out.append(d)

@@ -1,0 +1,89 @@
+"""Where the copper case's energy goes: the total energy of scenarios/hard_cu_on_cu.toml per nanosecond with the
+kinematic contact, with its position corrections undone (a diagnostic), or with ``normal = "penalty"``.
+
+    python tools/contact_energy.py [--normal kinematic|penalty] [--no-position-correction] [--across 8]
+                                   [--end 20e-9] [--device cpu]
+
+Prints one JSON row: the energy error (E / E0 - 1, the penalty springs' energy included) at every nanosecond,
+the deepest overlap of two disks of different bodies over the stops (in spacings), whether some particle of the
+sphere got through the plate (no plate material behind it within a spacing in radius), the splat's radius / R,
+the steps and the wall time. --no-position-correction keeps each contact stage's velocity corrections and puts
+the positions back where the drift left them (plain launches; the kinematic contact only).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _bench_common  # noqa: E402,F401  (quiet Warp; the package from this checkout)
+
+import numpy as np  # noqa: E402
+
+SCENE = Path(__file__).resolve().parent.parent / "scenarios" / "hard_cu_on_cu.toml"
+RADIUS = 2.5e-6
+
+
+def run(normal="kinematic", position_correction=True, across=8, end=20e-9, device="cpu"):
+    import warp as wp
+    from warp_impact.kernels import clock as kc
+    from warp_impact.scene import parse_scene_text
+    from warp_impact.solver import Solver
+
+    text = SCENE.read_text()
+    if normal != "kinematic":
+        text += f'\n[[contact]]\nbodies = ["p", "s"]\nnormal = "{normal}"\n'
+    sp = RADIUS / across
+    sc = parse_scene_text(text, str(SCENE), [f"scene.end_time={end}", f"body.p.spacing={sp}", f"body.s.spacing={sp}"])
+    s = Solver(sc, device=device, use_graph=position_correction)
+    p = s.p
+    if not position_correction:
+        launch = s.contact.launch
+
+        def velocities_only():
+            x0 = wp.clone(p.x)
+            launch()
+            wp.copy(p.x, x0)
+        s.contact.launch = velocities_only
+
+    def energy():
+        t = s.body_totals()
+        return float((t[:, kc.TOT_KE] + t[:, kc.TOT_IE]).sum()), t
+
+    w0 = time.perf_counter()
+    s.prime()
+    e0, _ = energy()
+    out, overlap, through = [], 0.0, False
+    n = int(round(end / 1e-9))
+    for k in range(1, n + 1):
+        s.advance_to(end * k / n)
+        e, t = energy()
+        out.append(round(e / e0 - 1, 5))
+        x, b, r = p.x.numpy(), p.body.numpy(), p.half_spacing.numpy().astype(np.float64)
+        xa, xb = x[b == 0], x[b == 1]
+        d = np.linalg.norm(xa[:, None] - xb[None], axis=2)
+        overlap = max(overlap, float((r[b == 0][:, None] + r[b == 1][None] - d).max()) / sp)
+        near = np.abs(xa[:, None, 1] - xb[None, :, 1]) < sp
+        through |= not (near & (xb[None, :, 0] < xa[:, None, 0])).any(axis=1).all()
+    return {"normal": normal, "position_correction": position_correction, "across": across,
+            "energy_error_per_ns": out, "deepest_overlap_spacings": round(overlap, 4), "through": bool(through),
+            "splat_radius_R": round(float(t[0, kc.TOT_YMAX]) / RADIUS, 3), "steps": s.steps(),
+            "wall_s": round(time.perf_counter() - w0, 1)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--normal", default="kinematic", choices=["kinematic", "penalty"])
+    ap.add_argument("--no-position-correction", action="store_true")
+    ap.add_argument("--across", type=int, default=8, help="particles across the sphere's radius")
+    ap.add_argument("--end", type=float, default=20e-9)
+    ap.add_argument("--device", default="cpu")
+    a = ap.parse_args(argv)
+    print(json.dumps(run(a.normal, not a.no_position_correction, a.across, a.end, a.device)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
