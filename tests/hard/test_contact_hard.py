@@ -61,9 +61,11 @@ def test_copper_on_copper_at_1200_m_s(device, precision, large):
     one of its particles, within a spacing in radius); no energy is created: the total energy never rises
     more than 0.5 % of E0 above its lowest value so far (before the fixes of tests/hard/test_sph_energy.py:
     +30 % by 10 ns, the jet tips' switching moment-matrix fallback; now 0 at the history stops). The energy LOST is not within the
-    issue's 3 %: -13.2 % at 8 and -12.8 % at 16 across (20 ns; -11.8 / -9.8 % on the union of disks,
-    ``sph_surface = "disks"``), nearly all of it the contact's (tools/energy_budget.py): see
-    test_copper_on_copper_energy_within_3_percent."""
+    issue's 3 %: -13.2 % at 8 and -10.6 % at 16 across (20 ns; tools/contact_energy.py), nearly all of it the
+    contact's (tools/energy_budget.py): see test_copper_on_copper_energy_within_3_percent. Before every particle
+    was a slave (only those with a Shepard sum below 0.95) sphere particles got through the plate at 16 across
+    (disks overlapping by 0.996 spacing; -12.8 %); now the deepest overlap is 0 / 0.0002 / 0.007 spacing at
+    8 / 16 / 32 across (32: to 4 ns)."""
     sets = [f'scene.precision="{precision}"', "scene.end_time=10e-9"]
     if large:
         sets += ["scene.end_time=20e-9", "body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]
@@ -86,9 +88,10 @@ PENALTY = '\n[[contact]]\nbodies = ["{a}", "{b}"]\nnormal = "penalty"\n'
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="the kinematic SPH-SPH contact is inelastic: it takes 16.9 % of E0 here and the "
                    "rest of the scheme returns 3.7 % (what a kick adds at the contact surface the next pass removes); "
-                   "the loss converges only in its first nanosecond (to 1 ns: -7.2 / -6.1 / -3.9 % at 8 / 16 / 32 "
-                   "across; 1 to 4 ns: -4.9 / -4.2 / -6.0 %; 20 ns: -13.3 / -12.8 %). The position corrections do "
-                   "no work (the energy is a function of v and e; volumes by continuity): without them -11.6 %. "
+                   "the loss converges slowly (to 1 ns: -7.2 / -6.1 / -4.1 % at 8 / 16 / 32 across; to 4 ns: "
+                   "-12.0 / -10.0 / -7.0 %; 20 ns: -13.2 / -10.6 %). The position corrections do no work (the "
+                   "energy is a function of v and e; volumes by continuity): without them the rest returns 3.8 % "
+                   "and the total is -11.5 %, the slaves left inside the plate by 0.75 spacing. "
                    "Within 3 %: normal = \"penalty\" (test_copper_on_copper_penalty_energy_within_3_percent)")
 def test_copper_on_copper_energy_within_3_percent(device):
     """The issue's criterion: total energy within 3 % over the 20 ns, with the default kinematic contact
