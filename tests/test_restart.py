@@ -27,11 +27,19 @@ CASES = {  # method, precision and effects: every kind of array a checkpoint mus
 }
 
 
-def test_restart_with_contact_is_bit_for_bit(tmp_path, monkeypatch, device):
-    """Two bodies in contact (scenarios/bars_rebound.toml, coarse): Wilkins on SPH."""
+@pytest.mark.parametrize("normal", ["kinematic", "penalty"])
+def test_restart_with_contact_is_bit_for_bit(tmp_path, monkeypatch, device, normal):
+    """Two bodies in contact (scenarios/bars_rebound.toml, coarse): Wilkins on SPH; SPH on SPH with
+    ``[[contact]] normal = "penalty"`` (its springs' energy is in the totals and the history)."""
     scene = str(Path(__file__).resolve().parents[1] / "scenarios" / "bars_rebound.toml")
+    sets = ["--set", 'body.right.method="sph"']
+    if normal == "penalty":
+        text = Path(scene).read_text() + '\n[[contact]]\nbodies = ["left", "right"]\nnormal = "penalty"\n'
+        scene = str(tmp_path / "bars_penalty.toml")
+        Path(scene).write_text(text)
+        sets += ["--set", 'body.left.method="sph"']
     args = [scene, "--set", "body.left.spacing=0.25e-3", "--set", "body.right.spacing=0.25e-3",
-            "--set", 'body.right.method="sph"', "--set", "scene.end_time=1.2e-6", "--set", "output.every=0.4e-6",
+            *sets, "--set", "scene.end_time=1.2e-6", "--set", "output.every=0.4e-6",
             "--set", "output.history_every=0.1e-6", "--checkpoint-every", "0.3e-6", "--quiet", "--device", device]
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["run", "--out", str(a)] + args) == 0
