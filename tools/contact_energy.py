@@ -2,7 +2,7 @@
 kinematic contact, with its position corrections undone (a diagnostic), or with ``normal = "penalty"``.
 
     python tools/contact_energy.py [--normal kinematic|penalty] [--no-position-correction] [--across 8]
-                                   [--end 20e-9] [--device cpu]
+                                   [--end 20e-9] [--cfl 0.3] [--device cpu]
 
 Prints one JSON row: the energy error (E / E0 - 1, the penalty springs' energy included) at every nanosecond,
 the deepest overlap of two disks of different bodies over the stops (in spacings), whether some particle of the
@@ -26,7 +26,7 @@ SCENE = Path(__file__).resolve().parent.parent / "scenarios" / "hard_cu_on_cu.to
 RADIUS = 2.5e-6
 
 
-def run(normal="kinematic", position_correction=True, across=8, end=20e-9, device="cpu"):
+def run(normal="kinematic", position_correction=True, across=8, end=20e-9, device="cpu", cfl=None):
     import warp as wp
     from warp_impact.kernels import clock as kc
     from warp_impact.scene import parse_scene_text
@@ -36,7 +36,8 @@ def run(normal="kinematic", position_correction=True, across=8, end=20e-9, devic
     if normal != "kinematic":
         text += f'\n[[contact]]\nbodies = ["p", "s"]\nnormal = "{normal}"\n'
     sp = RADIUS / across
-    sc = parse_scene_text(text, str(SCENE), [f"scene.end_time={end}", f"body.p.spacing={sp}", f"body.s.spacing={sp}"])
+    sets = [f"scene.end_time={end}", f"body.p.spacing={sp}", f"body.s.spacing={sp}"]
+    sc = parse_scene_text(text, str(SCENE), sets + ([f"scene.cfl={cfl}"] if cfl else []))
     s = Solver(sc, device=device, use_graph=position_correction)
     p = s.p
     if not position_correction:
@@ -67,7 +68,7 @@ def run(normal="kinematic", position_correction=True, across=8, end=20e-9, devic
         overlap = max(overlap, float((r[b == 0][:, None] + r[b == 1][None] - d).max()) / sp)
         near = np.abs(xa[:, None, 1] - xb[None, :, 1]) < sp
         through |= not (near & (xb[None, :, 0] < xa[:, None, 0])).any(axis=1).all()
-    return {"normal": normal, "position_correction": position_correction, "across": across,
+    return {"normal": normal, "position_correction": position_correction, "across": across, "cfl": sc.scene.cfl,
             "energy_error_per_ns": out, "deepest_overlap_spacings": round(overlap, 4), "through": bool(through),
             "splat_radius_R": round(float(t[0, kc.TOT_YMAX]) / RADIUS, 3), "steps": s.steps(),
             "wall_s": round(time.perf_counter() - w0, 1)}
@@ -79,9 +80,10 @@ def main(argv=None):
     ap.add_argument("--no-position-correction", action="store_true")
     ap.add_argument("--across", type=int, default=8, help="particles across the sphere's radius")
     ap.add_argument("--end", type=float, default=20e-9)
+    ap.add_argument("--cfl", type=float, default=None, help="the scene's cfl (0.3) replaced")
     ap.add_argument("--device", default="cpu")
     a = ap.parse_args(argv)
-    print(json.dumps(run(a.normal, not a.no_position_correction, a.across, a.end, a.device)))
+    print(json.dumps(run(a.normal, not a.no_position_correction, a.across, a.end, a.device, a.cfl)))
     return 0
 
 

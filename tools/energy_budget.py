@@ -8,6 +8,8 @@ each particle's kinetic + internal energy into the contact passes' share (kineti
 (surface: Shepard sum < 0.95 at the step, the contact module's surface particles, where jets live).
 Prints JSON rows at --rows evenly spaced stops: time, total energy / E0 - 1, and per group the cumulative
 bulk and contact changes / E0, and the largest single-step gain of one particle / E0 since the last row.
+With ``[[contact]] normal = "penalty"`` the springs' energy is in no particle's sums (the solver's totals count
+it: tools/contact_energy.py), and their forces are part of the bulk's share.
 """
 
 import argparse
