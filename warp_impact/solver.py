@@ -6,6 +6,7 @@ One step (positions x^n, velocities v^(n-1/2), stress at n-1):
   2b. [conduction on] heat conduction over dt^(n-1/2), sub-cycled (warp_impact/conduction.py), across
       contacts too (between the facets the last contact stage found touching);
   3. forces: a^n (variational corrected-SPH force + pairwise viscosity);
+  3b. [[[contact]] normal = "penalty"] the penalty pairs' forces at x^n join a^n (warp_impact/contact.py);
   4. choose_dt: dt^(n+1/2) = cfl * min_i(spacing_i / (c_i + |v_i|)), clamped to the next stop;
   4b. [particle_shift] shift_positions: the particle shift of the step (kernels/sph.py);
   5. integrate: v^(n+1/2) = v^(n-1/2) + a^n (dt^(n-1/2) + dt^(n+1/2)) / 2 (viscous heat at the
