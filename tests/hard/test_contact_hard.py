@@ -117,7 +117,8 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
 
     Pass: the issue's criterion, the total energy (the springs' included) within 3 % of E0 at the end; no
     energy created (never 0.5 % above its lowest so far); it completes finite and jets (> 1.5 R from the axis);
-    no particle of the sphere through the plate (substrate behind every one); the disks overlap by less than
+    no particle of the sphere through the plate (substrate behind every one over the plate, within its radius
+    less a spacing); the disks overlap by less than
     half a spacing (the springs' stiffness, K / spacing, puts a contact pressure P at an overlap of P / K
     spacings: 20-30 GPa against 140 GPa for copper); axial momentum kept to round-off (1e-9 of the sphere's).
     Measured (this CPU, float64): +0.24 % at 8 across, +0.11 % at 16 (the kinematic contact: -13.3 / -12.8 %),
@@ -137,7 +138,11 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
     def check(s):
         x, b = s.p.x.numpy(), s.p.body.numpy()
         overlap.append(sph_overlap(s, sp))
-        through.append(not behind(x[b == 0], x[b == 1], sp).all())
+        # within the plate's radial extent (a particle ejected past its rim has no plate behind it either:
+        # measured at 32 across, two jet particles flying off at +1050 m/s axially, 2.8 um above the plate)
+        xp, xs = x[b == 0], x[b == 1]
+        over = xp[:, 1] < xs[:, 1].max() - sp
+        through.append(not behind(xp[over], xs, sp).all())
 
     es = run_stops(s, check=check)
     t = s.body_totals()
