@@ -66,8 +66,9 @@ def run(normal="kinematic", position_correction=True, across=8, end=20e-9, devic
         xa, xb = x[b == 0], x[b == 1]
         d = np.linalg.norm(xa[:, None] - xb[None], axis=2)
         overlap = max(overlap, float((r[b == 0][:, None] + r[b == 1][None] - d).max()) / sp)
-        near = np.abs(xa[:, None, 1] - xb[None, :, 1]) < sp
-        through |= not (near & (xb[None, :, 0] < xa[:, None, 0])).any(axis=1).all()
+        xo = xa[xa[:, 1] < xb[:, 1].max() - sp]  # over the plate (ejecta past its rim have no plate behind either)
+        near = np.abs(xo[:, None, 1] - xb[None, :, 1]) < sp
+        through |= not (near & (xb[None, :, 0] < xo[:, None, 0])).any(axis=1).all()
     return {"normal": normal, "position_correction": position_correction, "across": across, "cfl": sc.scene.cfl,
             "energy_error_per_ns": out, "deepest_overlap_spacings": round(overlap, 4), "through": bool(through),
             "splat_radius_R": round(float(t[0, kc.TOT_YMAX]) / RADIUS, 3), "steps": s.steps(),

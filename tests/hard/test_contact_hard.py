@@ -121,8 +121,9 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
     less a spacing); the disks overlap by less than
     half a spacing (the springs' stiffness, K / spacing, puts a contact pressure P at an overlap of P / K
     spacings: 20-30 GPa against 140 GPa for copper); axial momentum kept to round-off (1e-9 of the sphere's).
-    Measured (this CPU, float64): +0.24 % at 8 across, +0.11 % at 16 (the kinematic contact: -13.3 / -12.8 %),
-    deepest overlap 0.22 / 0.21 spacing, splat 2.9 / 2.8 R; 1.7 / 14 s."""
+    Measured (this CPU, float64): +0.24 % at 8 across, +0.11 % at 16, +0.27 % at 32 (the kinematic contact:
+    -13.2 / -10.6 % at 8 / 16), deepest overlap 0.22 / 0.21 spacing, splat 2.9 / 2.8 R; 1.7 / 14 / 262 s. The gain
+    is the leapfrog's on the springs (+0.13 % at cfl 0.15, 8 across)."""
     sets = [f'scene.precision="{precision}"']
     if large:
         sets += ["body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]
