@@ -89,7 +89,9 @@ PENALTY = '\n[[contact]]\nbodies = ["{a}", "{b}"]\nnormal = "penalty"\n'
 @pytest.mark.xfail(strict=True, reason="the kinematic SPH-SPH contact is inelastic: it takes 16.9 % of E0 here and the "
                    "rest of the scheme returns 3.7 % (what a kick adds at the contact surface the next pass removes); "
                    "the loss converges slowly (to 1 ns: -7.2 / -6.1 / -4.1 % at 8 / 16 / 32 across; to 4 ns: "
-                   "-12.0 / -10.0 / -7.0 %; 20 ns: -13.2 / -10.6 %). The position corrections do no work (the "
+                   "-12.0 / -10.0 / -7.0 %; 20 ns: -13.2 / -10.6 %; by 4 ns first touches 5.7 / 4.3 / 2.5 %, touches "
+                   "again 4.5 / 4.5 / 2.3 %, in a run of contact steps 4.8 / 3.4 / 3.6 %: tools/contact_touches.py). "
+                   "The position corrections do no work (the "
                    "energy is a function of v and e; volumes by continuity): without them the rest returns 3.8 % "
                    "and the total is -11.5 %, the slaves left inside the plate by 0.75 spacing. "
                    "Within 3 %: normal = \"penalty\" (test_copper_on_copper_penalty_energy_within_3_percent)")
