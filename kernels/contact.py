@@ -20,7 +20,8 @@ One pass (after the drift, at x^(n+1), v^(n+1/2)):
   0. [SPH bodies with a smooth surface] surface_normals, surface_planes: the
      normals and planes of the SPH surface particles at the gathered
      positions (over the contact grid; both passes use them).
-  1. find_features: every active slave point s finds the nearest surface
+  1. find_features: every slave point s (every point of a slave body, SPH
+     particles inside it too: warp_impact/contact.py) finds the nearest surface
      feature of another body it may contact (a segment a-b of a mesh body,
      or a particle of an SPH body: its plane or its disk), its signed gap g (< 0: penetration),
      normal n and weight w (its position along the segment).
@@ -148,8 +149,9 @@ def build_contact(scalar):
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
         pt_m: wp.array(dtype=scalar), pt_active: wp.array(dtype=int),
     ):
-        """Particle i is contact point i; it acts as a slave when its kernel support is cut (a surface
-        particle: Shepard sum below surface_below)."""
+        """Particle i is contact point i; active = 1 when its kernel support is cut (a surface particle:
+        Shepard sum below surface_below): the smooth surface's normals and the heat facets (every particle
+        is a slave: find_features)."""
         i = wp.tid()
         xi = x[i]
         pt_x[i] = xi
@@ -400,11 +402,10 @@ def build_contact(scalar):
         s_n: wp.array(dtype=vec2), s_gap: wp.array(dtype=scalar), s_fbody: wp.array(dtype=int),
     ):
         """Nearest feature of another body (role[bs, bf] = 1: s is a slave of bf in this pass), its gap and
-        normal; s_a = -1 unless s penetrates (gap < 0)."""
+        normal; s_a = -1 unless s penetrates (gap < 0). Every point is tested, an SPH particle inside its body
+        (pt_active = 0) too: one pressed into a disordered contact surface can have a full support."""
         s = wp.tid()
         s_a[s] = -1
-        if pt_active[s] == 0:
-            return
         n_slave = wp.vec2d(f64(0.0), f64(0.0))
         if pt_plane[s] != 0:
             n_slave = wp.vec2d(f64(pt_nrm[s][0]), f64(pt_nrm[s][1]))
@@ -611,6 +612,69 @@ def build_contact(scalar):
         inv_m = scalar(1.0) / pt_m[k]
         v_out[k] = pt_v[k] + dj * inv_m
         x_out[k] = pt_x[k] + wp.vec2d(f64(dx[0] * inv_m), f64(dx[1] * inv_m))
+
+    @func
+    def penalty_sum(grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+                    pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+                    pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
+                    stiffness: wp.array(dtype=scalar), i: int):
+        """(force on particle i, its half of its pairs' energy) from the penalty pairs: every particle j of a
+        body in a penalty pair with i's (penalty[b_i, b_j] = 1) whose disk overlaps i's, by
+        delta = r_i + r_j - |x_i - x_j| > 0, pushes along x_i - x_j with k_ij delta, the pair's potential
+        k_ij delta^2 / 2, k_ij = k_i k_j / (k_i + k_j) (the two half-layers in series). The same floating-point
+        operations in either order: the pair's forces are equal and opposite to the bit."""
+        f = wp.vec2d(f64(0.0), f64(0.0))
+        e = f64(0.0)
+        bi = pt_body[i]
+        xi = pt_x[i]
+        ri = f64(pt_radius[i])
+        ki = f64(stiffness[i])
+        q = wp.hash_grid_query(grid, pt_x3[i], radius)
+        j = int(0)
+        while wp.hash_grid_query_next(q, j):
+            if pt_kind[j] != KIND_PARTICLE:
+                continue
+            bj = pt_body[j]
+            if bj == bi or penalty[bi * n_bodies + bj] == 0:
+                continue
+            d = xi - pt_x[j]
+            dist = wp.length(d)
+            d0 = ri + f64(pt_radius[j])
+            if dist < d0 and dist > f64(0.0):
+                kj = f64(stiffness[j])
+                k = ki * kj / (ki + kj)
+                delta = d0 - dist
+                f = f + d * (k * delta / dist)
+                e = e + f64(0.25) * k * delta * delta
+        return f, e
+
+    @kernel
+    def penalty_force(
+        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        mass: wp.array(dtype=scalar),
+        acc: wp.array(dtype=vec2),
+    ):
+        """[[contact]] normal = "penalty": adds the penalty pairs' force on particle i (penalty_sum) over its
+        carried mass to its acceleration a^n (the leapfrog then integrates a conservative force)."""
+        i = wp.tid()
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        inv_m = f64(1.0) / f64(mass[i])
+        acc[i] = acc[i] + vec2(scalar(f[0] * inv_m), scalar(f[1] * inv_m))
+
+    @kernel
+    def penalty_energy(
+        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
+        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        slot: int, totals: wp.array2d(dtype=wp.float64),
+    ):
+        """Each particle's half of its penalty pairs' potential energy, added to its body's totals[., slot]."""
+        i = wp.tid()
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        if e > f64(0.0):
+            wp.atomic_add(totals, pt_body[i], slot, e)
 
     @kernel
     def scatter_particles(axisym: int, pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),

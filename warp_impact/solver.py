@@ -6,6 +6,7 @@ One step (positions x^n, velocities v^(n-1/2), stress at n-1):
   2b. [conduction on] heat conduction over dt^(n-1/2), sub-cycled (warp_impact/conduction.py), across
       contacts too (between the facets the last contact stage found touching);
   3. forces: a^n (variational corrected-SPH force + pairwise viscosity);
+  3b. [[[contact]] normal = "penalty"] the penalty pairs' forces at x^n join a^n (warp_impact/contact.py);
   4. choose_dt: dt^(n+1/2) = cfl * min_i(spacing_i / (c_i + |v_i|)), clamped to the next stop;
   4b. [particle_shift] shift_positions: the particle shift of the step (kernels/sph.py);
   5. integrate: v^(n+1/2) = v^(n-1/2) + a^n (dt^(n-1/2) + dt^(n+1/2)) / 2 (viscous heat at the
@@ -205,6 +206,8 @@ class Solver:
             self.launch_sph_forces()
             if self.contact:
                 self._effective_masses()
+                if self.contact.penalty_on:  # [[contact]] normal = "penalty": the pair forces join a^n
+                    self.contact.launch_penalty()
         if self.features.local:
             wp.launch(kc.choose_dt_local, 1, inputs=[self.clock, self.counters], device=d)
         else:
@@ -447,6 +450,8 @@ class Solver:
                         p.eps_p, p.w_plastic, p.temp, p.peak_p, p.peak_t, p.meff, p.impulse, self.totals],
                 device=d,
             )
+        if p and self.contact is not None and self.contact.penalty_on:  # the pairs' springs: internal energy
+            self.contact.penalty_totals(self.totals, ks.TOT_IE)
         if m:
             wp.launch(KW.node_totals, m.n_nodes, inputs=[m.node_body, m.node_mass, m.x, m.v, m.impulse, self.totals],
                       device=d)
