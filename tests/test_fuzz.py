@@ -82,6 +82,8 @@ SEEDS = {
     "mesh_file": MESH_SCENE,
     "molten_drop": (ROOT / "scenarios" / "hard_molten_drop.toml").read_text(),  # heat, particle shift, contact
     "rings": _block("sph") + "\n[numerics]\nartificial_stress = 0.3\n",  # the numerics keys of the hard cases
+    "penalty": (ROOT / "scenarios" / "hard_molten_drop.toml").read_text()
+    + '\n[[contact]]\nbodies = ["p", "s"]\nnormal = "penalty"\n',  # the penalty contact (its refusals)
 }
 SEEDS["two_bodies"] += 'sph_surface = "disks"\n'  # an explicit SPH contact surface (its key is checked too)
 assert 'type = "mesh"' in MESH_SCENE
