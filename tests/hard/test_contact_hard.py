@@ -344,21 +344,24 @@ RINGS_INELASTIC = pytest.mark.xfail(strict=True, reason="the kinematic contact i
                                     "that comes into contact loses its normal approach, and the rings touch, part and "
                                     "touch again; at 5 across SPH (artificial stress 0.3) loses 3.1 % (3.5 % without) "
                                     "and Wilkins 4.0 %, at 10 across SPH 2.4 % by 200 us (3.7 % without). SPH rings "
-                                    "with normal = \"penalty\": -0.88 %; not implemented for meshes")
+                                    "with normal = \"penalty\": -0.88 %; not implemented for meshes; Wilkins "
+                                    "rings at 10 / 20 across -2.64 / -1.50 %")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method, normal", [pytest.param("sph", "kinematic", marks=RINGS_INELASTIC),
-                                            pytest.param("wilkins", "kinematic", marks=RINGS_INELASTIC),
-                                            ("sph", "penalty")])
-def test_rubber_rings_energy_within_2_percent(tmp_path, device, method, normal):
-    """The issue's criterion: total energy within 2 % through the bounce (5 across, 170 us; SPH rings with the
-    artificial stress of rings_scene). With the SPH pair's ``normal = "penalty"`` (a conservative pair potential)
-    measured -0.88 % (this CPU, 7 s; -0.43 % at cfl 0.15: the time integration's O(dt) error, where the
-    kinematic contact goes from -3.1 to -2.4 %); the rings part at 417 m/s each (kinematic: 416), one piece each,
-    momentum to 3e-16 of one ring's: test_rubber_rings_bounce_apart with the penalty pair."""
+@pytest.mark.parametrize("method, normal, across", [pytest.param("sph", "kinematic", 5, marks=RINGS_INELASTIC),
+                                                    pytest.param("wilkins", "kinematic", 5, marks=RINGS_INELASTIC),
+                                                    ("sph", "penalty", 5), ("wilkins", "kinematic", 20)])
+def test_rubber_rings_energy_within_2_percent(tmp_path, device, method, normal, across):
+    """The issue's criterion: total energy within 2 % through the bounce (170 us; SPH rings with the artificial
+    stress of rings_scene; 5 or 20 cells / particles across a ring). With the SPH pair's ``normal = "penalty"`` (a
+    conservative pair potential) measured -0.88 % (this CPU, 7 s; -0.43 % at cfl 0.15: the time integration's O(dt)
+    error, where the kinematic contact goes from -3.1 to -2.4 %); the rings part at 417 m/s each (kinematic: 416),
+    one piece each, momentum to 3e-16 of one ring's: test_rubber_rings_bounce_apart with the penalty pair. The
+    Wilkins rings' kinematic loss falls with the cell size: -4.00 / -2.64 / -1.50 % at 5 / 10 / 20 across (parting
+    at 469 / 469 / 470 m/s; 9 / 53 / 274 s on this CPU), within 2 % at 20 across."""
     contact = PENALTY.format(a="left", b="right") if normal == "penalty" else ""
-    es = run_stops(Solver(rings_scene(tmp_path, method, 2e-3, contact=contact), device), every=10e-6)
+    es = run_stops(Solver(rings_scene(tmp_path, method, 1e-2 / across, contact=contact), device), every=10e-6)
     assert abs(es[-1] / es[0] - 1) < 0.02, es[-1] / es[0] - 1
 
 
