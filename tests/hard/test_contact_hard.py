@@ -45,9 +45,22 @@ def largest_gain(es):
 
 def behind(x_p, x_s, spacing):
     """For each point of x_p: is there substrate material (a point of x_s) behind it along -x, within a
-    spacing in radius? A point without is through the substrate."""
+    spacing in radius?"""
     near = np.abs(x_p[:, None, 1] - x_s[None, :, 1]) < spacing
     return (near & (x_s[None, :, 0] < x_p[:, None, 0])).any(axis=1)
+
+
+def through(x_p, x_s, spacing, rim):
+    """The points of x_p through the substrate: over it (radius below its initial rim less a spacing) with no
+    substrate material behind them. A particle the splat or the jet carries out past the rim has no substrate
+    behind it either (the large molten drop: 5 particles at 12.0-12.4 um, past the plate's 9.9 um, moving out
+    at ~500 m/s; the large copper case on an H200)."""
+    return (x_p[:, 1] < rim - spacing) & ~behind(x_p, x_s, spacing)
+
+
+def rim(s):
+    """The substrate's (body 1's) largest radius now: call it before the run."""
+    return float(s.p.x.numpy()[s.p.body.numpy() == 1][:, 1].max())
 
 
 @pytest.mark.parametrize("precision", ["float64", pytest.param("float32", marks=pytest.mark.slow)])
@@ -58,7 +71,7 @@ def test_copper_on_copper_at_1200_m_s(device, precision, large):
 
     Pass: it completes with every value finite; it jets (the sphere's material reaches 1.5 radii from the
     axis; measured 1.71); no particle of the sphere gets through the plate (substrate material behind every
-    one of its particles, within a spacing in radius); no energy is created: the total energy never rises
+    one of its particles over the plate, within a spacing in radius: through()); no energy is created: the total energy never rises
     more than 0.5 % of E0 above its lowest value so far (before the fixes of tests/hard/test_sph_energy.py:
     +30 % by 10 ns, the jet tips' switching moment-matrix fallback; now 0 at the history stops). The energy LOST is not within the
     issue's 3 %: -13.2 % at 8 and -10.6 % at 16 across (20 ns; tools/contact_energy.py), nearly all of it the
@@ -72,12 +85,13 @@ def test_copper_on_copper_at_1200_m_s(device, precision, large):
     sc = load_scene(SCENARIOS / "hard_cu_on_cu.toml", sets)
     sp = sc.bodies[0].spacing
     s = Solver(sc, device)
+    r_plate = rim(s)
     es = run_stops(s)
     t = s.body_totals()
     x, v, b = s.p.x.numpy(), s.p.v.numpy(), s.p.body.numpy()
     assert np.isfinite(x).all() and np.isfinite(v).all() and np.isfinite(s.p.energy.numpy()).all()
     assert t[0, kc.TOT_YMAX] > 1.5 * 2.5e-6, t[0, kc.TOT_YMAX]
-    assert behind(x[b == 0], x[b == 1], sp).all()
+    assert not through(x[b == 0], x[b == 1], sp, r_plate).any()
     assert largest_gain(es) < 0.005, largest_gain(es)
     assert -0.15 < es[-1] / es[0] - 1 < 0.005, es[-1] / es[0] - 1
 
@@ -136,16 +150,14 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
     sp = sc.bodies[0].spacing
     s = Solver(sc, device)
     t0 = s.body_totals()
-    overlap, through = [], []
+    r_plate = rim(s)
+    overlap, gone = [], []
 
     def check(s):
         x, b = s.p.x.numpy(), s.p.body.numpy()
         overlap.append(sph_overlap(s, sp))
-        # within the plate's radial extent (a particle ejected past its rim has no plate behind it either:
-        # measured at 32 across, two jet particles flying off at +1050 m/s axially, 2.8 um above the plate)
-        xp, xs = x[b == 0], x[b == 1]
-        over = xp[:, 1] < xs[:, 1].max() - sp
-        through.append(not behind(xp[over], xs, sp).all())
+        # at 32 across two jet particles fly off past the rim at +1050 m/s axially, 2.8 um above the plate
+        gone.append(through(x[b == 0], x[b == 1], sp, r_plate).any())
 
     es = run_stops(s, check=check)
     t = s.body_totals()
@@ -154,7 +166,7 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
     assert abs(es[-1] / es[0] - 1) < 0.03, es[-1] / es[0] - 1
     assert largest_gain(es) < 0.005, largest_gain(es)
     assert t[0, kc.TOT_YMAX] > 1.5 * 2.5e-6, t[0, kc.TOT_YMAX]
-    assert not any(through)
+    assert not any(gone)
     assert max(overlap) < 0.5, max(overlap)
     tol = 1e-9 if precision == "float64" else 1e-5
     assert abs(t[:, kc.TOT_PX].sum() - t0[:, kc.TOT_PX].sum()) < tol * abs(t0[0, kc.TOT_PX])
@@ -196,7 +208,7 @@ def test_molten_particle_spreads_without_entering_the_substrate(device, precisio
     Pass: completes, every value finite; it spreads (the splat reaches 1.8 particle radii from the axis;
     measured 2.12 at 10 ns); no particle of the drop ever comes nearer to a substrate particle than 0.99
     spacing (the disks of the contact surface do not overlap; measured 1.000) and the drop stays on its
-    side (substrate material behind every drop particle). Particle-particle: see
+    side (substrate material behind every drop particle over the plate: through()). Particle-particle: see
     test_molten_particle_keeps_its_particles_apart."""
     sets = [f'scene.precision="{precision}"', "scene.end_time=10e-9"]
     if large:
@@ -204,6 +216,7 @@ def test_molten_particle_spreads_without_entering_the_substrate(device, precisio
     sc = load_scene(SCENARIOS / "hard_molten_drop.toml", sets)
     sp = sc.bodies[0].spacing
     s = Solver(sc, device)
+    r_plate = rim(s)
     nearest = []
 
     def check(s):
@@ -216,7 +229,7 @@ def test_molten_particle_spreads_without_entering_the_substrate(device, precisio
     assert np.isfinite(x).all() and np.isfinite(s.p.v.numpy()).all() and np.isfinite(s.p.energy.numpy()).all()
     assert t[0, kc.TOT_YMAX] > 1.8 * 2.5e-6, t[0, kc.TOT_YMAX] / 2.5e-6
     assert min(nearest) > 0.99, min(nearest)
-    assert behind(x[b == 0], x[b == 1], sp).all()
+    assert not through(x[b == 0], x[b == 1], sp, r_plate).any()
 
 
 def drop_nearest_pairs(device, sets=(), every=2e-9):
