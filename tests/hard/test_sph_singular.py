@@ -52,7 +52,8 @@ def test_thin_jet_keeps_its_axial_gradient(tmp_path, device, precision, large):
     n = 400 if large else 40
     L = n * SIDE
     path = write_mesh(tmp_path / "jet.msh", *strip(n, SIDE))
-    rate = 2e4  # 1/s: 5 m/s at the ends of a 10 mm jet
+    rate = 2e4 * 40 / n  # 1/s: 100 m/s at the ends whatever the length, so that the strain at t_probe stays
+    # 0.4 % (at 2e4 1/s, 400 long: 4 %, where sxx departs 3.3 % from the small-strain value; an H200 run)
     t_probe = 0.25 * (L / 2) / C_L  # before the release waves from the ends reach the middle
     s = Solver(mesh_scene(path, precision=precision, end_time=t_probe), device)
     x = s.p.x.numpy()

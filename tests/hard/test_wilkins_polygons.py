@@ -62,9 +62,14 @@ def test_linear_field_gives_uniform_stress(tmp_path, kind, precision, device, la
     assert np.abs(dev).max() > 0 and np.abs(pres).max() > 0
     # the deviator comes from the strain rate: uniform to round-off
     assert np.abs(dev - dev.mean(axis=0)).max() <= 1e4 * eps * np.abs(dev).max()
-    # the pressure comes from V/V0 - 1 (about 3e-4): round-off of the volumes over that strain
+    # the pressure comes from V/V0 - 1 (the strain of one step): round-off of the volumes over that strain. A
+    # volume comes from differences of coordinates, each rounded to eps X (X the largest |x|): eps X / A of a
+    # cell of size A. Measured (this CPU), in eps X / A / strain: chevrons 0.66 / 0.70 (16 x 4, 80 x 16 cells),
+    # distorted quads 1.6 / 5.9 (32 x 4, 160 x 32: its smallest cell's step gives the larger mesh 1/40 of the
+    # strain); the deviator, from the strain rate alone, 45-661 eps whatever the size.
     strain = np.abs(grad).max() * s.clock.numpy()[ks.DT_HALF]
-    assert np.abs(pres - pres.mean()).max() <= 100 * eps / strain * np.abs(pres).max()
+    X = np.abs(x).max()
+    assert np.abs(pres - pres.mean()).max() <= 10 * eps * (X / A) / strain * np.abs(pres).max()
     assert np.abs(s.mesh.hg_power.numpy()).max() <= 1e4 * eps * np.abs(dev).max() * np.abs(s.mesh.vol.numpy()).max() \
         * np.abs(grad).max()
 
