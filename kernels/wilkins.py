@@ -344,7 +344,8 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         # sub-zonal pressures (Caramana & Shashkov 1998): the sub-zone of corner k is the quadrilateral
         # (x_k, mid(k, k+1), centre, mid(k-1, k)), centre = the vertex average; its relative density excess
         # over the cell, delta = (A0_k / A_k) / (A0 / A) - 1 (areas: zero for any affine motion), gives
-        # dp_k = subzonal * rho c^2 delta, and the forces dp_k dA_k/dx_j on the cell's nodes.
+        # dp_k = subzonal * rho c^2 w_k delta, w_k = min(1, n A0_k / A0), and the forces dp_k dA_k/dx_j on the
+        # cell's nodes.
         for k in range(n):
             corner_force[s0 + k] = vec2()
             corner_hg[s0 + k] = vec2()
@@ -358,8 +359,13 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
                 a_k = subzone_area(x, cell_nodes, s0, n, k, origin, centre)
                 a0_k = subzone_area(x_ref, cell_nodes, s0, n, k, ref_origin, ref_centre)
                 delta = (a0_k * area) / (a_k * area0) - scalar(1.0)
-                dp = stiff * delta
-                u_stiff += scalar(0.5) * stiff * a_k * delta * delta  # -dU/dA_k = dp to first order in delta
+                # a sub-zone resists in proportion to its share of the cell (1 at most): where the vertex average
+                # lies near or beyond a reflex node (a dart quad) a0_k is ~0 or negative, and at full strength the
+                # stored energy stiff a_k delta^2 / 2 would be indefinite there, its stiffness ~ stiff / a0_k
+                # beyond the cell's time step (tests/hard/test_wilkins_polygons.py: the dart patch)
+                w_k = wp.min(scalar(1.0), scalar(n) * a0_k / area0)
+                dp = stiff * w_k * delta
+                u_stiff += scalar(0.5) * stiff * w_k * a_k * delta * delta  # -dU/dA_k = dp to first order in delta
                 p0 = node_rel(x, cell_nodes[s0 + k], origin)
                 pn = node_rel(x, cell_nodes[s0 + (k + 1) % n], origin)
                 pp = node_rel(x, cell_nodes[s0 + (k + n - 1) % n], origin)

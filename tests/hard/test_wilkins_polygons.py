@@ -77,15 +77,8 @@ def test_linear_field_gives_uniform_stress(tmp_path, kind, precision, device, la
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 @pytest.mark.parametrize("kind,stiffness", [("chevrons", 0.05), ("chevrons", 0.0),
                                             ("distorted", 0.05), ("distorted", 0.0)])
-def test_free_vibration_keeps_energy_and_mesh(tmp_path, kind, stiffness, precision, device, large, request):
+def test_free_vibration_keeps_energy_and_mesh(tmp_path, kind, stiffness, precision, device, large):
     """Default numerics, or the hourglass stiffness off."""
-    if large and kind == "distorted":
-        request.applymarker(pytest.mark.xfail(strict=True, reason=(
-            "a silent wrong result, found at the large size (160 x 32 cells; an H200 and this CPU): the total energy "
-            "jumps by +22.7 % (stiffness off; +13.4 % with it) between 0.05 and 0.1 of a period, then stays; "
-            "with subzonal_pressure = 0 it keeps to 1e-5 over 0.15 period. The first cell to jump is a dart quad "
-            "whose reflex node lies 5 um (of a 250 um cell) from its vertex average, the sub-zones' centre "
-            "(kernels/wilkins.py: sub-zonal pressures); not yet fixed")))
     path = write_mesh(tmp_path / f"{kind}.vtu", *MESHES[kind](large))
     scene = mesh_scene(path, method="wilkins", precision=precision)
     s = Solver(replace(scene, numerics=replace(scene.numerics, hourglass_stiffness=stiffness)), device)
@@ -136,3 +129,51 @@ def test_impact_stops_clearly_or_stays_valid(tmp_path, kind, precision, speed, d
     except SimulationFault as e:
         assert re.search(r"^step \d+, t = \S+ s: (a cell turned inside out|time step collapsed).*body 'block', cell \d+ "
                          r"at x = ", str(e)), str(e)
+
+
+def dart_patch():
+    """12 x 10 cells of the large distorted mesh (distorted_quads(160, 32, A, 0.45), columns 114-125, rows
+    15-24) around its cell 3160, a dart quad whose reflex node lies beyond the vertex average: that corner's
+    sub-zone has -0.067 of its share of the cell. (points, cells)."""
+    pts, cells = distorted_quads(160, 32, A, 0.45)
+    sub = [cells[j * 160 + i] for j in range(15, 25) for i in range(114, 126)]
+    used = sorted({n for c in sub for n in c})
+    ren = {n: k for k, n in enumerate(used)}
+    pts = np.asarray(pts)[used]
+    return pts - pts.min(axis=0), [[ren[n] for n in c] for c in sub]
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_dart_quad_with_a_negative_subzone_keeps_energy(tmp_path, precision, device):
+    """Free vibration (as test_free_vibration_keeps_energy_and_mesh, stiffness off, default sub-zonal
+    pressures) of the dart patch, 5 periods. Found at the large size (160 x 32 cells, an H200 and this CPU):
+    the total energy jumped by +22.7 % (+13.4 % with the stiffness) between 0.05 and 0.1 of a period; this
+    patch stopped with a time-step collapse at step 882 in the dart cell, and with subzonal_pressure = 0 it
+    kept its energy to 1e-5. The sub-zonal stored energy stiff a_k delta^2 / 2 is indefinite where the
+    reference sub-zone area a0_k is negative, and its stiffness ~ stiff / a0_k beyond the step where a0_k is
+    small: each sub-zone now resists in proportion to its share of the cell, w_k = min(1, n a0_k / A0)
+    (kernels/wilkins.py). Measured after: 5460 steps, energy within 3.3e-4 (float64). Pass: energy within
+    0.5 % at each of 20 stops, momentum to round-off, mesh valid."""
+    path = write_mesh(tmp_path / "dart.vtu", *dart_patch())
+    scene = mesh_scene(path, method="wilkins", precision=precision)
+    s = Solver(replace(scene, numerics=replace(scene.numerics, hourglass_stiffness=0.0)), device)
+    x = s.mesh.x.numpy()
+    L = x[:, 0].max() - x[:, 0].min()
+    E = 9 * K_BULK * G_SHEAR / (3 * K_BULK + G_SHEAR)
+    nu = (3 * K_BULK - 2 * G_SHEAR) / (2 * (3 * K_BULK + G_SHEAR))
+    period = 2 * L / math.sqrt(E / (RHO * (1 - nu * nu)))
+    v = np.zeros_like(x)
+    v[:, 0] = np.cos(np.pi * (x[:, 0] - x[:, 0].min()) / L)
+    s.mesh.v.assign(v)
+    s.prime()
+    tot0 = s.body_totals()[0]
+    e0 = tot0[ks.TOT_KE] + tot0[ks.TOT_IE]
+    worst = 0.0
+    for k in range(1, 21):
+        s.advance_to(k * 5 * period / 20)
+        tot = s.body_totals()[0]
+        worst = max(worst, abs(tot[ks.TOT_KE] + tot[ks.TOT_IE] - e0) / e0)
+    valid(s)
+    rel = 2 * s.steps() * np.finfo(np.float64 if precision == "float64" else np.float32).eps
+    assert abs(tot[ks.TOT_PX] - tot0[ks.TOT_PX]) < rel * tot0[ks.TOT_MASS] and abs(tot[ks.TOT_PY]) < rel * tot0[ks.TOT_MASS]
+    assert worst < 0.005, worst
