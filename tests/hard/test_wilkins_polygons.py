@@ -80,6 +80,15 @@ def test_linear_field_gives_uniform_stress(tmp_path, kind, precision, device, la
 def test_free_vibration_keeps_energy_and_mesh(tmp_path, kind, stiffness, precision, device, large):
     """Default numerics, or the hourglass stiffness off."""
     path = write_mesh(tmp_path / f"{kind}.vtu", *MESHES[kind](large))
+    worst, ke = vibrate(path, precision, device, stiffness, stops=50)
+    assert min(ke) < 0.2 and max(ke) > 0.5  # it vibrates (the hourglass viscosity damps it a little)
+    assert worst < 0.005, worst
+
+
+def vibrate(path, precision, device, stiffness, stops):
+    """The fundamental free-free mode along x (v_x = cos(pi x / L), 1 m/s) of the mesh file's block for 5
+    periods: the largest total-energy error over the stops and the kinetic energies there (/ E0); asserts
+    momentum to round-off (each step rounds every node velocity, |v| <= 1 m/s, in the kick) and a valid mesh."""
     scene = mesh_scene(path, method="wilkins", precision=precision)
     s = Solver(replace(scene, numerics=replace(scene.numerics, hourglass_stiffness=stiffness)), device)
     x = s.mesh.x.numpy()
@@ -94,18 +103,16 @@ def test_free_vibration_keeps_energy_and_mesh(tmp_path, kind, stiffness, precisi
     tot0 = s.body_totals()[0]
     e0 = tot0[ks.TOT_KE] + tot0[ks.TOT_IE]
     worst, ke = 0.0, []
-    for k in range(1, 51):
-        s.advance_to(k * 5 * period / 50)
+    for k in range(1, stops + 1):
+        s.advance_to(k * 5 * period / stops)
         tot = s.body_totals()[0]
         worst = max(worst, abs(tot[ks.TOT_KE] + tot[ks.TOT_IE] - e0) / e0)
         ke.append(tot[ks.TOT_KE] / e0)
     valid(s)
-    # round-off: each step rounds every node velocity (|v| <= 1 m/s) in the kick
     rel = 2 * s.steps() * np.finfo(np.float64 if precision == "float64" else np.float32).eps
     p_scale = tot0[ks.TOT_MASS] * 1.0
     assert abs(tot[ks.TOT_PX] - tot0[ks.TOT_PX]) < rel * p_scale and abs(tot[ks.TOT_PY]) < rel * p_scale
-    assert min(ke) < 0.2 and max(ke) > 0.5  # it vibrates (the hourglass viscosity damps it a little)
-    assert worst < 0.005, worst
+    return worst, ke
 
 
 @pytest.mark.parametrize("speed", [300.0, 2000.0])
@@ -154,26 +161,5 @@ def test_dart_quad_with_a_negative_subzone_keeps_energy(tmp_path, precision, dev
     small: each sub-zone now resists in proportion to its share of the cell, w_k = min(1, n a0_k / A0)
     (kernels/wilkins.py). Measured after: 5460 steps, energy within 3.3e-4 (float64). Pass: energy within
     0.5 % at each of 20 stops, momentum to round-off, mesh valid."""
-    path = write_mesh(tmp_path / "dart.vtu", *dart_patch())
-    scene = mesh_scene(path, method="wilkins", precision=precision)
-    s = Solver(replace(scene, numerics=replace(scene.numerics, hourglass_stiffness=0.0)), device)
-    x = s.mesh.x.numpy()
-    L = x[:, 0].max() - x[:, 0].min()
-    E = 9 * K_BULK * G_SHEAR / (3 * K_BULK + G_SHEAR)
-    nu = (3 * K_BULK - 2 * G_SHEAR) / (2 * (3 * K_BULK + G_SHEAR))
-    period = 2 * L / math.sqrt(E / (RHO * (1 - nu * nu)))
-    v = np.zeros_like(x)
-    v[:, 0] = np.cos(np.pi * (x[:, 0] - x[:, 0].min()) / L)
-    s.mesh.v.assign(v)
-    s.prime()
-    tot0 = s.body_totals()[0]
-    e0 = tot0[ks.TOT_KE] + tot0[ks.TOT_IE]
-    worst = 0.0
-    for k in range(1, 21):
-        s.advance_to(k * 5 * period / 20)
-        tot = s.body_totals()[0]
-        worst = max(worst, abs(tot[ks.TOT_KE] + tot[ks.TOT_IE] - e0) / e0)
-    valid(s)
-    rel = 2 * s.steps() * np.finfo(np.float64 if precision == "float64" else np.float32).eps
-    assert abs(tot[ks.TOT_PX] - tot0[ks.TOT_PX]) < rel * tot0[ks.TOT_MASS] and abs(tot[ks.TOT_PY]) < rel * tot0[ks.TOT_MASS]
+    worst, _ = vibrate(write_mesh(tmp_path / "dart.vtu", *dart_patch()), precision, device, 0.0, stops=20)
     assert worst < 0.005, worst
