@@ -395,7 +395,7 @@ def build_contact(scalar):
         grid: wp.uint64, radius: float, n_bodies: int, depth_max: f64,
         role: wp.array(dtype=int), corner: wp.array(dtype=int),
         pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-        pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int), pt_active: wp.array(dtype=int),
+        pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int),
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
         pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
@@ -403,7 +403,7 @@ def build_contact(scalar):
     ):
         """Nearest feature of another body (role[bs, bf] = 1: s is a slave of bf in this pass), its gap and
         normal; s_a = -1 unless s penetrates (gap < 0). Every point is tested, an SPH particle inside its body
-        (pt_active = 0) too: one pressed into a disordered contact surface can have a full support."""
+        (not a surface particle) too: one pressed into a disordered contact surface can have a full support."""
         s = wp.tid()
         s_a[s] = -1
         n_slave = wp.vec2d(f64(0.0), f64(0.0))

@@ -55,7 +55,7 @@ def run(across=8, end=4e-9, device="cpu"):
         hit = np.zeros(n, dtype=bool)
         for k in c.passes:
             wp.launch(K.find_features, n, inputs=[c.grid.id, c.r_slave, c.n_bodies, c.depth_max, c.role[k], c.corner,
-                                                  c.kind, c.body, c.radius, c.prev, c.next, c.active, x[cur], c.x3,
+                                                  c.kind, c.body, c.radius, c.prev, c.next, x[cur], c.x3,
                                                   c.nrm, c.plane, c.smooth, c.s_a, c.s_b, c.s_w, c.s_n, c.s_gap,
                                                   c.s_fbody], device=d)
             wp.launch(K.feature_load, n, inputs=[c.grid.id, c.r_gather, c.x3, c.s_a, c.s_b, c.s_w, c.load], device=d)

@@ -67,9 +67,9 @@ def on_cuda_refused(device) -> str | None:
     return None
 
 
-def unbatchable(scene) -> str | None:
-    """Why a scene cannot run in a batch, or None."""
-    why = on_cuda_refused(scene.scene.device)
+def unbatchable(scene, device: str | None = None) -> str | None:
+    """Why a scene cannot run in a batch (on device, when given, else on the scene's own), or None."""
+    why = on_cuda_refused(device or scene.scene.device)
     if why:
         return why
     f = features(scene)
@@ -100,7 +100,7 @@ def check(scenes, device: str | None = None) -> None:
     """SceneError (one line, naming the scene file) unless the scenes can run as one batch (on device, when
     given, else on the scenes' own)."""
     for sc in scenes:
-        why = (device and on_cuda_refused(device)) or unbatchable(sc)
+        why = unbatchable(sc, device)
         if why:
             raise SceneError(f"{sc.source}: cannot be batched: {why}; run it without --batch")
     first = structure(scenes[0])

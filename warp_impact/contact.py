@@ -246,27 +246,26 @@ class ContactSet:
         self.stiffness = arr(k.astype(f), self.scalar)
         self.r_penalty = 2.0 * float(r.max()) * (1.0 + 1e-6)
 
+    def _penalty_pairs(self) -> list:
+        """Gathers the points and builds the contact grid at the current positions; the penalty kernels' common
+        inputs."""
+        self._gather_points()
+        self.grid.build(self.x3, self.r_slave)
+        return [self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body, self.radius,
+                self.x[0], self.x3, self.stiffness]
+
     def launch_penalty(self):
         """[[contact]] normal = "penalty": the pair forces at x^n, added to the particles' a^n (after forces,
         before the kick), over the contact grid built here at x^n."""
-        K, p, d = self.K, self.p, self.device
-        self._gather_points()
-        self.grid.build(self.x3, self.r_slave)
-        wp.launch(K.penalty_force, p.n,
-                  inputs=[self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body,
-                          self.radius, self.x[0], self.x3, self.stiffness, p.mass, p.acc], device=d)
+        wp.launch(self.K.penalty_force, self.p.n, inputs=self._penalty_pairs() + [self.p.mass, self.p.acc],
+                  device=self.device)
 
     def penalty_totals(self, totals, slot):
         """Adds the penalty pairs' potential energy at the current positions to the bodies' totals[:, slot]
         (half of each pair to each side; host-called with the totals)."""
-        if not self.penalty_on:
-            return
-        K, p, d = self.K, self.p, self.device
-        self._gather_points()
-        self.grid.build(self.x3, self.r_slave)
-        wp.launch(K.penalty_energy, p.n,
-                  inputs=[self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body,
-                          self.radius, self.x[0], self.x3, self.stiffness, slot, totals], device=d)
+        if self.penalty_on:
+            wp.launch(self.K.penalty_energy, self.p.n, inputs=self._penalty_pairs() + [slot, totals],
+                      device=self.device)
 
     def _heat_layout(self, heat_role, mesh, node_of, nxt, arr, seg_max):
         """Arrays of the heat exchange across contacts (kernels/thermal.py): the facets' pairs h_a, the cell
@@ -361,7 +360,7 @@ class ContactSet:
         for k in self.passes:
             wp.launch(K.find_features, self.n,
                       inputs=[self.grid.id, self.r_slave, self.n_bodies, self.depth_max, self.role[k], self.corner,
-                              self.kind, self.body, self.radius, self.prev, self.next, self.active, x[cur], self.x3,
+                              self.kind, self.body, self.radius, self.prev, self.next, x[cur], self.x3,
                               self.nrm, self.plane, self.smooth, self.s_a, self.s_b, self.s_w, self.s_n, self.s_gap, self.s_fbody], device=d)
             wp.launch(K.feature_load, self.n, inputs=[self.grid.id, self.r_gather, self.x3, self.s_a, self.s_b,
                                                       self.s_w, self.load], device=d)
