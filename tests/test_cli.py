@@ -98,3 +98,23 @@ def test_wilkins_run_writes_mesh_frames(tmp_path, device):
     mesh = first_block(vtk, out / "frames.vtkhdf", 10e-6)
     assert mesh.GetNumberOfCells() == 222 and mesh.GetNumberOfPoints() == 38 * 7
     assert mesh.GetCellData().GetArray("plastic_strain") is not None
+
+
+def test_the_source_tree_is_the_installed_package():
+    """Issue 14 item 7: `warp_impact.kernels` is the top-level kernels/ folder (a symlink, no package-dir
+    mapping), seen the same way from the repo root as installed, and `python -m warp_impact` is the CLI."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import warp_impact.kernels as k
+
+    root = Path(__file__).resolve().parents[1]
+    assert Path(k.__file__).resolve().parent == (root / "kernels").resolve()
+    got = subprocess.run([sys.executable, "-c", "import warp_impact.kernels.sph as s; print(s.__file__)"],
+                         cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+    assert Path(got).resolve() == (root / "kernels" / "sph.py").resolve()
+    help_text = subprocess.run([sys.executable, "-m", "warp_impact", "--help"], cwd=root, capture_output=True,
+                               text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"}, check=True).stdout
+    assert "{run,validate,sweep}" in help_text
