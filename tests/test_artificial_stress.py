@@ -103,7 +103,7 @@ def test_artificial_stress_conserves_momentum_and_its_work_is_internal_energy(ge
     s.prime()
     p.dev.assign(rng.normal(0.0, 1e8, (p.n, 3)))
     p.pres.assign(rng.normal(0.0, 1e8, p.n))  # tension and compression mixed
-    s.launch_sph_forces()
+    s.stage("sph_forces").launch()
     m = p.mass.numpy()
     fa = p.art_acc.numpy() * m[:, None]
     assert np.abs(fa).sum() > 0
@@ -180,7 +180,7 @@ def test_artificial_stress_is_zero_in_pure_compression(device):
         pres = 0.5 * (dev[:, 0] + dev[:, 1]) + rad * rng.uniform(1.0, 3.0, p.n)  # both principal values < 0
         p.dev.assign(dev)
         p.pres.assign(pres)
-        s.launch_sph_forces()
+        s.stage("sph_forces").launch()
         out.append(p.acc.numpy().copy())
         if eps:
             assert (p.art_acc.numpy() == 0.0).all() and (p.art_edot.numpy() == 0.0).all()

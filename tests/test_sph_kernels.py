@@ -76,7 +76,7 @@ def test_kernel_strain_rate_of_linear_velocity(geometry, device):
     s.clock.assign(c)
     vol0 = s.p.vol.numpy().copy()
     p = s.p
-    s.launch_sph_update()
+    s.stage("sph_strain_stress").launch()
     hoop = v[:, 1] / x[:, 1] if geometry == "axisymmetric" else 0.0
     theta = np.log(p.vol_next.numpy() / vol0) / dt
     assert np.allclose(theta, G[0, 0] + G[1, 1] + hoop, rtol=0, atol=1e-7)
@@ -94,13 +94,13 @@ def test_force_assembly_conserves_momentum(geometry, guard, device):
     neighbours' gradients, so the sum vanishes whatever B is."""
     s, rng = jittered_solver(geometry, device, seed=2, jitter=0.3, oy=1e-3 if geometry == "axisymmetric" else 0.0)
     if guard is not None:
-        s.guard = s.scalar(guard)
+        s.sph_params.guard = s.scalar(guard)
     p = s.p
     p.v.assign(rng.normal(0, 50.0, (p.n, 2)))
     s.prime()
     p.dev.assign(rng.normal(0, 1e8, (p.n, 3)))
     p.pres.assign(rng.normal(0, 1e9, p.n))
-    s.launch_sph_forces()
+    s.stage("sph_forces").launch()
     if guard is not None:
         assert s.singular_fallbacks() >= p.n  # the prime step clamped everywhere
     F = p.acc.numpy() * p.mass.numpy()[:, None]

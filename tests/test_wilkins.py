@@ -27,7 +27,7 @@ def launch_cells(s, dt):
     c = s.clock.numpy()
     c[ks.DT_HALF] = dt
     s.clock.assign(c)
-    s.launch_cell_update()
+    s.stage("wilkins_cells").launch()
 
 
 def centroids(m):
@@ -110,8 +110,9 @@ def test_quad_mesh_is_hemp(device):
     c = s.clock.numpy()
     c[ks.DT_HALF] = 1e-9
     s.clock.assign(c)
-    s.hourglass = s.hourglass_stiffness = s.subzonal = s.scalar(0.0)  # classic HEMP: no extra hourglass terms
-    s.mesh_av = (s.scalar(0.0), s.scalar(0.0))
+    mp = s.mesh_params
+    mp.hourglass = mp.hourglass_stiffness = mp.subzonal = s.scalar(0.0)  # classic HEMP: no extra hourglass terms
+    mp.av_linear = mp.av_quadratic = s.scalar(0.0)
     launch_cells(s, 1e-9)
     S_out = m.dev.numpy()
     P_out = m.pres.numpy()  # the EOS pressure of the jittered (compressed or expanded) cells
@@ -274,7 +275,7 @@ def test_subzonal_pressures_resist_hourglass_only(geometry, device):
     for sz in (0.0, 0.1):
         s = mesh_solver(geometry, device, kind="polygon")
         s.scene = replace(s.scene, numerics=replace(s.scene.numerics, subzonal_pressure=sz))
-        s.subzonal = s.scalar(sz)
+        s.mesh_params.subzonal = s.scalar(sz)
         m = s.mesh
         x = m.x.numpy()
         y0 = x[:, 1].min()

@@ -1,23 +1,13 @@
-"""Composes and advances the SPH step; time-step control on the device.
+"""Advances every body of a scene (or of a batch of scenes) by the ordered list of its stages.
 
-One step (positions x^n, velocities v^(n-1/2), stress at n-1):
-  1. neighbour lists at x^n (wp.HashGrid, rebuilt every step);
-  2. shape_strain_stress: B^n, L^(n-1/2), stress/volume/energy -> n, dt candidate;
-  2b. [conduction on] heat conduction over dt^(n-1/2), sub-cycled (warp_impact/conduction.py), across
-      contacts too (between the facets the last contact stage found touching);
-  3. forces: a^n (variational corrected-SPH force + pairwise viscosity);
-  3b. [[[contact]] normal = "penalty"] the penalty pairs' forces at x^n join a^n (warp_impact/contact.py);
-  4. choose_dt: dt^(n+1/2) = cfl * min_i(spacing_i / (c_i + |v_i|)), clamped to the next stop;
-  4b. [particle_shift] shift_positions: the particle shift of the step (kernels/sph.py);
-  5. integrate: v^(n+1/2) = v^(n-1/2) + a^n (dt^(n-1/2) + dt^(n+1/2)) / 2 (viscous heat at the
-     time-centred velocity), x^(n+1) (plus the shift), walls;
-  5b. [contact] the contact passes at x^(n+1) (warp_impact/contact.py);
-  6. commit_dt: t += dt, step counter.
-Everything stays on the device; the host reads the clock once per chunk of
-steps. A stop (output / history time) ends with one step of dt^(n+1/2) = 0,
-which kicks v by half a step: velocities are then synchronous with x at the
-stop, and the next step resumes the leapfrog exactly (kick-drift-kick).
-The step is captured once in a graph (CUDA and CPU) and replayed.
+The step (positions x^n, velocities v^(n-1/2), stress at n-1) is the list in warp_impact/stages/__init__.py:
+neighbours, SPH strain/stress and Wilkins cells to level n, conduction over dt^(n-1/2), forces a^n (and the
+penalty pairs'), dt^(n+1/2) = cfl min(size / (c + |v|)) clamped to the next stop, the kick-drift of particles
+and nodes with the walls, the contact passes at x^(n+1), t += dt. Only the stages a scene needs are in its
+step. Everything stays on the device; the host reads the clock once per chunk of steps. A stop (output /
+history time) ends with one step of dt^(n+1/2) = 0, which kicks v by half a step: velocities are then
+synchronous with x at the stop, and the next step resumes the leapfrog exactly (kick-drift-kick). The step
+is captured once in a graph (CUDA and CPU) and replayed.
 
 A batch (warp_impact/batch.py) is one Solver for several scenes of one
 structure: ``Solver(merged, batch=scenes)`` with the scenes' bodies side by
@@ -34,10 +24,9 @@ import math
 import numpy as np
 import warp as wp
 
+from . import stages
 from . import state as st
 from .contact import ContactSet
-from .kernels import clock as kc
-from .kernels import neighbors as kn
 from .kernels import sph as ks
 from .kernels import wilkins as kw
 from .conduction import ConductionStage, apply_initial_temperatures
@@ -104,6 +93,9 @@ class Solver:
         self.p = self.mesh = self.K = self.KW = None
         nu = scene.numerics
         self.scalar = f.scalar
+        self.batched = bool(batch)
+        self.sph_params = stages.sph.SphParams.from_numerics(nu, f.scalar)
+        self.mesh_params = stages.wilkins.MeshParams.from_numerics(nu, f.scalar)
         with wp.ScopedDevice(self.device):
             if f.sph:
                 self.K = ks.build_sph(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.mixture,
@@ -111,22 +103,6 @@ class Solver:
                 self.p = st.build_particles(scene, self.K, f.scalar, self.device, f.use_temperature, f.heating,
                                             f.walls, f.strength, index, contact=f.contact, body_scene=body_scene,
                                             art_stress=f.art_stress, shift=f.shift)
-                radius = self.p.radius.numpy()
-                if batch:
-                    sid = self.p.scene.numpy()
-                    self.cells = kn.GroupedHashGridList(self.p.n, [float(radius[sid == k].max())
-                                                                   for k in range(self.n_scenes)],
-                                                        self.p.scene, self.device)
-                    # one build before the step is captured: the grouped grid allocates its keys on the first
-                    self.cells.build(self.p.x, self.p.body, self.p.radius, self.p.nbr, self.p.count, self.p.overflow)
-                elif f.contact:
-                    # The contact stage builds a wp.HashGrid in the same captured step, and Warp (1.19-1.20)
-                    # updates every HashGrid's device descriptor from ONE static host copy, which a CUDA graph
-                    # re-reads at each replay: two HashGrids in one graph swap descriptors on the GPU (wrong
-                    # neighbours, illegal memory accesses; measured on an H200). Only one HashGrid per step.
-                    self.cells = kn.CellList(self.p.n, float(radius.max()), self.device)
-                else:
-                    self.cells = kn.HashGridList(self.p.n, float(radius.max()), self.device)
             if f.wilkins:
                 self.KW = kw.build_wilkins(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.local,
                                            f.mixture)
@@ -147,20 +123,20 @@ class Solver:
             self.dt_estimate = self.dt_estimates[0]
             self.clock, self.counters = st.new_clock(self.device, 0.0, [1e-3 * d for d in self.dt_estimates],
                                                      [sc.scene.cfl for sc in scenes])
+            self.clocks = stages.clock.Clocks(clock=self.clock, counters=self.counters)
             self.totals = wp.zeros((len(self.body_names), ks.N_TOTALS), dtype=wp.float64, device=self.device)
             self.body_t0 = wp.array(np.array([b.temperature for b in scene.bodies]), dtype=wp.float64)
-        self.av = (f.scalar(nu.artificial_viscosity_linear), f.scalar(nu.artificial_viscosity_quadratic))
-        self.mesh_av = (f.scalar(nu.mesh_viscosity_linear), f.scalar(nu.mesh_viscosity_quadratic))
-        self.hourglass = f.scalar(nu.hourglass)
-        self.hourglass_stiffness = f.scalar(nu.hourglass_stiffness)
-        self.subzonal = f.scalar(nu.subzonal_pressure)
-        self.inv_h_factor = f.scalar(1.0 / nu.smoothing_length)
-        self.guard = f.scalar(nu.singular_guard)
-        self.art_eps = f.scalar(nu.artificial_stress)
-        self.art_dx = f.scalar(1.0 / nu.smoothing_length)  # the artificial stress' reference distance / h
-        self.shift_coef = f.scalar(nu.particle_shift)
+            self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
+        self.cells = self.stage("sph_neighbours").cells if f.sph else None
         self.use_graph = use_graph
         self.graph = None
+
+    def stage(self, name: str):
+        """The stage of that name in this run's step (KeyError when the run does not need it)."""
+        for s in self.stages:
+            if s.name == name:
+                return s
+        raise KeyError(f"stage {name!r} is not in this run's step ({', '.join(s.name for s in self.stages)})")
 
     def _dt_estimate(self, scene, k: int) -> float:
         """The first step's estimate of scene k of the run (before any stress exists): cfl times the smallest
@@ -194,95 +170,8 @@ class Solver:
 
     # -- the step ---------------------------------------------------------
     def _launch_step(self):
-        K, KW, p, m, d = self.K, self.KW, self.p, self.mesh, self.device
-        if p:
-            self.cells.build(p.x, p.body, p.radius, p.nbr, p.count, p.overflow)
-            self.launch_sph_update()
-        if m:
-            self.launch_cell_update()
-        if self.conduction:
-            self.conduction.launch(self.clock)
-        if p:
-            self.launch_sph_forces()
-            if self.contact:
-                self._effective_masses()
-                if self.contact.penalty_on:  # [[contact]] normal = "penalty": the pair forces join a^n
-                    self.contact.launch_penalty()
-        if self.features.local:
-            wp.launch(kc.choose_dt_local, 1, inputs=[self.clock, self.counters], device=d)
-        else:
-            wp.launch(kc.choose_dt, self.n_scenes, inputs=[self.clock, self.counters], device=d)
-        if p:
-            if self.features.shift:  # at x^n with dt^(n+1/2): integrate adds it to the drift
-                wp.launch(K.shift_positions, p.n,
-                          inputs=[p.mass, p.h, self.shift_coef, p.scene, self.clock, self.counters, p.x, p.sound,
-                                  p.vol_next, p.nbr, p.count], outputs=[p.shift_dx], device=d)
-            wp.launch(
-                K.integrate,
-                p.n,
-                inputs=[p.materials, p.mat_id, p.mass, p.half_spacing, p.wall_point, p.wall_normal, p.scene,
-                        self.clock, p.acc, p.edot, p.av_acc, p.art_acc, p.art_edot, p.vol_next, p.shift_dx, p.vol, p.x, p.v,
-                        p.energy, p.temp, p.peak_t, p.impulse, self.counters],
-                device=d,
-            )
-        if m:
-            if self.features.local:
-                wp.launch(KW.cell_impulse, m.n_cells,
-                          inputs=[m.cell_start, self.clock, self.counters, m.cell_dt, m.cell_level, m.cell_elapsed,
-                                  m.corner_force, m.corner_impulse], device=d)
-            wp.launch(KW.node_update, m.n_nodes,
-                      inputs=[m.node_mass, m.node_start, m.node_corners, m.on_axis, m.wall_point, m.wall_normal, self.clock,
-                              m.corner_force, m.corner_impulse, m.x, m.v, m.impulse, self.counters],
-                      device=d)
-            # after the kick: the hourglass work at the time-centred velocity
-            wp.launch(KW.cell_heat, m.n_cells,
-                      inputs=[m.materials, m.mat_id, m.cell_start, m.cell_nodes, m.cell_mass, m.hg_power, m.corner_hg,
-                              m.v, self.clock, self.counters, m.cell_level, m.cell_elapsed, m.energy, m.temp,
-                              m.peak_t], device=d)
-        if self.contact:
-            self.contact.launch()
-        wp.launch(kc.commit_dt, self.n_scenes, inputs=[self.clock, self.counters], device=d)
-
-    def launch_sph_update(self):
-        """shape_strain_stress over the particles with the current neighbour lists (also used by tests)."""
-        p = self.p
-        wp.launch(self.K.shape_strain_stress, p.n,
-                  inputs=[p.materials, p.table, p.mat_id, p.mass, p.h, self.inv_h_factor, self.guard, p.scene,
-                          p.x, p.v, p.nbr, p.count, self.clock, p.vol,
-                          p.dev, p.pres, p.energy, p.eps_p, p.w_plastic, p.temp, p.peak_p, p.peak_t, self.counters],
-                  outputs=[p.bmat, p.sound, p.av_switch, p.vol_next, p.self_grad], device=self.device)
-
-    def launch_sph_forces(self):
-        """forces over the particles: acc, the viscous heating rate (and the artificial stress' part and work
-        rate when the scene has it) from the state shape_strain_stress left (also used by tests)."""
-        p = self.p
-        if self.features.art_stress:
-            wp.launch(self.K.tensile_stress, p.n, inputs=[self.art_eps, p.dev, p.pres], outputs=[p.art_r],
-                      device=self.device)
-        wp.launch(self.K.forces, p.n,
-                  inputs=[p.mass, p.h, self.av[0], self.av[1], self.art_dx, p.scene, self.clock, self.counters,
-                          p.x, p.v, p.vol, p.vol_next, p.dev, p.pres, p.sound, p.av_switch, p.bmat, p.self_grad, p.nbr,
-                          p.count, p.art_r],
-                  outputs=[p.acc, p.edot, p.av_acc, p.art_acc, p.art_edot], device=self.device)
-
-    def launch_cell_update(self):
-        """Geometry, velocity gradient, stress and corner forces of every cell (one stage of the step)."""
-        m = self.mesh
-        wp.launch(
-            self.KW.cell_update,
-            m.n_cells,
-            inputs=[m.materials, m.table, m.mat_id, m.cell_start, m.cell_nodes, m.cell_mass, self.mesh_av[0],
-                    self.mesh_av[1], self.hourglass, self.hourglass_stiffness, self.subzonal, m.x_ref, m.x, m.v,
-                    self.clock, m.vol, m.dev, m.pres, m.energy, m.eps_p, m.w_plastic, m.temp, m.peak_p, m.peak_t,
-                    self.counters, m.cell_level, m.cell_t_last, m.corner_x_prev, m.cell_dt, m.cell_elapsed],
-            outputs=[m.visc, m.corner_force, m.hg_power, m.corner_hg, m.hg_energy],
-            device=self.device,
-        )
-
-    def _effective_masses(self):
-        p = self.p
-        wp.launch(self.K.effective_mass, p.n, inputs=[p.h, p.x, p.vol, p.mass, p.bmat, p.nbr, p.count, p.meff,
-                                                      p.shepard], device=self.device)
+        for stage in self.stages:
+            stage.launch()
 
     def prime(self):
         """One step of dt = 0 at the start: B, sound speeds and effective masses of t = 0."""
@@ -436,29 +325,16 @@ class Solver:
     # -- reading back ---------------------------------------------------------
     def body_totals(self) -> np.ndarray:
         """(n_bodies, N_TOTALS) float64: sums and extrema per body at the current state."""
-        K, KW, p, m, d = self.K, self.KW, self.p, self.mesh, self.device
         init = np.zeros((len(self.body_names), ks.N_TOTALS))
         init[:, [ks.TOT_XMIN, ks.TOT_YMIN]] = np.inf
         init[:, [ks.TOT_XMAX, ks.TOT_YMAX, ks.TOT_TMAX, ks.TOT_EPSMAX, ks.TOT_PEAK_P, ks.TOT_PEAK_T]] = -np.inf
         self.totals.assign(init)
-        if p:
-            self._effective_masses()
-            wp.launch(
-                K.body_totals,
-                p.n,
-                inputs=[p.materials, p.mat_id, p.body, self.body_t0, p.mass, p.half_spacing, p.x, p.v, p.energy,
-                        p.eps_p, p.w_plastic, p.temp, p.peak_p, p.peak_t, p.meff, p.impulse, self.totals],
-                device=d,
-            )
-        if p and self.contact is not None and self.contact.penalty_on:  # the pairs' springs: internal energy
-            self.contact.penalty_totals(self.totals, ks.TOT_IE)
-        if m:
-            wp.launch(KW.node_totals, m.n_nodes, inputs=[m.node_body, m.node_mass, m.x, m.v, m.impulse, self.totals],
-                      device=d)
-            wp.launch(KW.cell_totals, m.n_cells,
-                      inputs=[m.materials, m.mat_id, m.cell_body, self.body_t0, m.cell_mass, m.energy, m.eps_p,
-                              m.w_plastic, m.temp, m.peak_p, m.peak_t, self.totals],
-                      device=d)
+        if self.p:
+            stages.sph.add_totals(self, self.totals)
+            if self.contact is not None and self.contact.penalty_on:  # the pairs' springs: internal energy
+                self.contact.penalty_totals(self.totals, ks.TOT_IE)
+        if self.mesh:
+            stages.wilkins.add_totals(self, self.totals)
         return self.totals.numpy().copy()
 
     def time(self) -> float:

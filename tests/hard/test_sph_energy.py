@@ -35,7 +35,7 @@ SIDE = 0.25e-3
 def moment_step(s):
     """One launch of the shape/strain/stress kernel at dt = 0 (B, self gradients; no state change)."""
     p = s.p
-    s.launch_sph_update()
+    s.stage("sph_strain_stress").launch()
     return p.bmat.numpy()
 
 

@@ -1,0 +1,138 @@
+"""SPH stages: neighbour lists, strain and stress, forces, the kick and drift (kernels/sph.py).
+
+Methods: docs/methods.md (corrected SPH). The kernels of one run's variant come from
+kernels/sph.py build_sph (precision x geometry x thermal features x the optional terms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kernels import neighbors as kn
+from .base import Stage, launch
+
+
+@dataclass
+class SphParams:
+    """Model: the SPH numerics in the run's precision, named as the kernels' parameters."""
+    inv_h_factor: object  # spacing / h
+    guard: object  # singular_guard of the moment matrix
+    av_linear: object  # pairwise artificial viscosity
+    av_quadratic: object
+    art_dx: object  # the artificial stress' reference distance / h
+    art_eps: object  # artificial stress epsilon (0: off)
+    coef: object  # particle shift coefficient (0: off)
+
+    @classmethod
+    def from_numerics(cls, nu, scalar):
+        return cls(inv_h_factor=scalar(1.0 / nu.smoothing_length), guard=scalar(nu.singular_guard),
+                   av_linear=scalar(nu.artificial_viscosity_linear),
+                   av_quadratic=scalar(nu.artificial_viscosity_quadratic),
+                   art_dx=scalar(1.0 / nu.smoothing_length), art_eps=scalar(nu.artificial_stress),
+                   coef=scalar(nu.particle_shift))
+
+
+class _SphStage(Stage):
+    def __init__(self, solver):
+        self.s = solver
+
+    @staticmethod
+    def needed(s) -> bool:
+        return s.features.sph
+
+    def _launch(self, kernel, **named):
+        s = self.s
+        launch(kernel, s.p.n, s.p, s.sph_params, s.clocks, device=s.device, **named)
+
+
+class Neighbours(_SphStage):
+    """Neighbour lists at x^n, rebuilt every step; in a batch no pair crosses scenes."""
+    name = "sph_neighbours"
+
+    def __init__(self, solver):
+        super().__init__(solver)
+        p, d = solver.p, solver.device
+        radius = p.radius.numpy()
+        if solver.batched:
+            sid = p.scene.numpy()
+            self.cells = kn.GroupedHashGridList(p.n, [float(radius[sid == k].max()) for k in range(solver.n_scenes)],
+                                                p.scene, d)
+            self.launch()  # one build before the step is captured: the grouped grid allocates its keys on the first
+        elif solver.features.contact:
+            # The contact stage builds a wp.HashGrid in the same captured step, and Warp (1.19-1.20) updates every
+            # HashGrid's device descriptor from ONE static host copy, which a CUDA graph re-reads at each replay:
+            # two HashGrids in one graph swap descriptors on the GPU (wrong neighbours, illegal memory accesses;
+            # measured on an H200). Only one HashGrid per step.
+            self.cells = kn.CellList(p.n, float(radius.max()), d)
+        else:
+            self.cells = kn.HashGridList(p.n, float(radius.max()), d)
+
+    def launch(self):
+        p = self.s.p
+        self.cells.build(p.x, p.body, p.radius, p.nbr, p.count, p.overflow)
+
+
+class StrainStress(_SphStage):
+    """B^n, L^(n-1/2); stress, volume and energy to level n; the time-step candidate."""
+    name = "sph_strain_stress"
+
+    def launch(self):
+        self._launch(self.s.K.shape_strain_stress)
+
+
+class Forces(_SphStage):
+    """a^n: the variational corrected-SPH force, the pairwise viscosity (and the artificial stress)."""
+    name = "sph_forces"
+
+    def launch(self):
+        K = self.s.K
+        if self.s.features.art_stress:
+            self._launch(K.tensile_stress)
+        self._launch(K.forces)
+
+
+class EffectiveMasses(_SphStage):
+    """Effective masses and Shepard sums at x^n (the contact's SPH masses and surface test)."""
+    name = "sph_effective_masses"
+
+    @staticmethod
+    def needed(s) -> bool:
+        return s.features.sph and s.features.contact
+
+    def launch(self):
+        effective_masses(self.s)
+
+
+def effective_masses(s) -> None:
+    """Effective masses (eq. 1.30) and Shepard sums of every particle at the current state."""
+    launch(s.K.effective_mass, s.p.n, s.p, device=s.device)
+
+
+class Integrate(_SphStage):
+    """[particle_shift] the shift at x^n with dt^(n+1/2); the kick (viscous heat at the time-centred
+    velocity), the drift (plus the shift) and the rigid walls."""
+    name = "sph_integrate"
+
+    def launch(self):
+        p, K = self.s.p, self.s.K
+        if self.s.features.shift:
+            self._launch(K.shift_positions, vol=p.vol_next)  # the shift reads the volumes of level n
+        self._launch(K.integrate)
+
+
+def add_totals(s, totals) -> None:
+    """Add the particles' sums and extrema per body to totals (the effective masses first)."""
+    effective_masses(s)
+    launch(s.K.body_totals, s.p.n, s.p, body_t0=s.body_t0, totals=totals, device=s.device)
+
+
+def smallest_step_particle(s, scene: int = 0) -> int:
+    """After a time-step collapse: the particle (of that scene) with the smallest stable step (host)."""
+    p = s.p
+    speed = p.sound.numpy() + np.linalg.norm(p.v.numpy(), axis=1)
+    dt = 2.0 * p.half_spacing.numpy() / np.maximum(speed, 1e-30)
+    if p.scene.shape[0]:
+        dt[p.scene.numpy() != scene] = np.inf
+    return int(np.argmin(dt))

@@ -1,0 +1,68 @@
+"""Wilkins stages on polygonal cells: the cell update and the node update (kernels/wilkins.py).
+
+Methods: docs/methods.md (Wilkins on polygons, local time steps).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .base import Stage, launch
+
+
+@dataclass
+class MeshParams:
+    """Model: the Wilkins numerics in the run's precision, named as the kernels' parameters."""
+    av_linear: object  # bulk viscosity q
+    av_quadratic: object
+    hourglass: object  # anti-hourglass viscosity
+    hourglass_stiffness: object  # hourglass stiffness / G
+    subzonal: object  # sub-zonal pressure coefficient
+
+    @classmethod
+    def from_numerics(cls, nu, scalar):
+        return cls(av_linear=scalar(nu.mesh_viscosity_linear), av_quadratic=scalar(nu.mesh_viscosity_quadratic),
+                   hourglass=scalar(nu.hourglass), hourglass_stiffness=scalar(nu.hourglass_stiffness),
+                   subzonal=scalar(nu.subzonal_pressure))
+
+
+class _MeshStage(Stage):
+    def __init__(self, solver):
+        self.s = solver
+
+    @staticmethod
+    def needed(s) -> bool:
+        return s.features.wilkins
+
+    def _launch(self, kernel, dim, **named):
+        s = self.s
+        launch(kernel, dim, s.mesh, s.mesh_params, s.clocks, device=s.device, **named)
+
+
+class Cells(_MeshStage):
+    """Geometry, velocity gradient, stress and corner forces of every cell (with local steps: the cells
+    due in this step)."""
+    name = "wilkins_cells"
+
+    def launch(self):
+        self._launch(self.s.KW.cell_update, self.s.mesh.n_cells)
+
+
+class Nodes(_MeshStage):
+    """[local steps] the cells' impulses; the nodes' kick, drift and walls; then the hourglass work at the
+    time-centred velocity into heat."""
+    name = "wilkins_nodes"
+
+    def launch(self):
+        KW, m = self.s.KW, self.s.mesh
+        if self.s.features.local:
+            self._launch(KW.cell_impulse, m.n_cells)
+        self._launch(KW.node_update, m.n_nodes)
+        self._launch(KW.cell_heat, m.n_cells)
+
+
+def add_totals(s, totals) -> None:
+    """Add the nodes' and cells' sums and extrema per body to totals."""
+    m = s.mesh
+    launch(s.KW.node_totals, m.n_nodes, m, body=m.node_body, totals=totals, device=s.device)
+    launch(s.KW.cell_totals, m.n_cells, m, body=m.cell_body, body_t0=s.body_t0, totals=totals, device=s.device)
