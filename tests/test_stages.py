@@ -1,0 +1,73 @@
+"""The step as a list of stages (warp_impact/stages): which stages a scene's step holds, what they launch,
+and launches bound by name."""
+
+import pytest
+
+from sph_scenes import block_scene
+from warp_impact import stages
+from warp_impact.solver import Solver
+from warp_impact.stages import base
+
+
+def launched(s) -> list:
+    """The kernels one step launches (plain launches, recorded by name; the neighbour build's own kernels
+    left out)."""
+    seen = []
+    real = base.wp.launch
+
+    def record(kernel, dim, **kw):
+        if "neighbors" not in kernel.module.name:
+            seen.append(kernel.func.__name__)
+        real(kernel, dim, **kw)
+
+    base.wp.launch = record
+    try:
+        s._launch_step()
+    finally:
+        base.wp.launch = real
+    return seen
+
+
+def test_a_plain_block_steps_through_only_its_stages(device):
+    """An elastic SPH block without walls, heat, contact or optional terms: its step holds the SPH and clock
+    stages only, and launches exactly their kernels (an effect not called for launches nothing)."""
+    s = Solver(block_scene(), device=device)
+    assert [st.name for st in s.stages] == ["sph_neighbours", "sph_strain_stress", "sph_forces", "choose_dt",
+                                           "sph_integrate", "commit_dt"]
+    assert launched(s) == ["shape_strain_stress", "forces", "choose_dt", "integrate", "commit_dt"]
+    p = s.p
+    assert p.art_r is None and p.shift_dx is None and p.temp.shape[0] == 0 and p.shepard.shape[0] == 0
+    with pytest.raises(KeyError, match="contact_passes"):
+        s.stage("contact_passes")
+
+
+def test_a_wilkins_block_steps_through_the_mesh_stages(device):
+    s = Solver(block_scene(method="wilkins"), device=device)
+    assert [st.name for st in s.stages] == ["wilkins_cells", "choose_dt", "wilkins_nodes", "commit_dt"]
+    assert launched(s) == ["cell_update", "choose_dt", "node_update", "cell_heat", "commit_dt"]
+    assert s.mesh.cell_level.shape[0] == 0  # no local-step arrays with the global step
+
+
+def test_arguments_are_bound_by_name(device):
+    """Every kernel parameter is taken by its name; named values win (the particle shift reads the volumes of
+    level n from vol_next, not vol); a missing or ambiguous name is an error, not a silent wrong array."""
+    s = Solver(block_scene(), device=device)
+    p, K = s.p, s.K
+    args = base.kernel_args(K.shift_positions, (p, s.sph_params, s.clocks), {"vol": p.vol_next})
+    names = [a.label for a in K.shift_positions.adj.args]
+    assert args[names.index("vol")] is p.vol_next and args[names.index("x")] is p.x
+    assert args[names.index("clock")] is s.clock and args[names.index("coef")] == s.sph_params.coef
+    with pytest.raises(TypeError, match="'coef'"):
+        base.kernel_args(K.shift_positions, (p, s.clocks), {})
+
+    class Other:
+        x = p.v
+    with pytest.raises(TypeError, match="'x' is ambiguous"):
+        base.kernel_args(K.shift_positions, (p, Other(), s.sph_params, s.clocks), {})
+
+
+def test_the_step_order_is_the_documented_one():
+    """STEP is the order the stages package documents (and the physics relies on: forces after the strain,
+    the clock between the forces and the kick, contact after the drift)."""
+    doc = [line.split()[0] for line in stages.__doc__.splitlines() if line.startswith("  ") and line.strip()]
+    assert doc == [cls.name for cls in stages.STEP]
