@@ -66,7 +66,7 @@ self term is minus the sum of the neighbours' gradients), and f_ij = f_ji, so ea
 equal and opposite: momentum is conserved to round-off. f grows as particles approach (f = 1 at the
 initial spacing), so the repulsion acts where tension pulls particles into clumps; a pair of two
 particles in compression (R = 0) is skipped. Besides, in a smooth tensile field the term acts as an
-extra stress of about -0.53 epsilon sigma on a lattice of this kernel at h = 1.3 spacing (README). The
+extra stress of about -0.53 epsilon sigma on a lattice of this kernel at h = 1.3 spacing (docs/methods.md: artificial stress). The
 term is not conjugate to a strain rate, so its work enters the internal energy pair by pair, as the
 viscosity's does: m_i de_i/dt = -1/2 sum_j F_ij . (v_i - v_j), at the time-centred velocity of the kick
 (integrate), so that the kinetic energy the term changes and the internal energy it changes cancel to
@@ -74,7 +74,7 @@ round-off. Its work is mechanical, not heat: it does not change the temperature.
 
 Particle shift (``shift``: built only for scenes that set [numerics] particle_shift > 0). Against particle
 pairing where nothing in the scheme resists particle-scale rearrangement (a strengthless, nearly pressureless
-SPH lamella spreading on a contact surface: README, hard cases). After the shifting of Xu, Stansby & Laurence,
+SPH lamella spreading on a contact surface: docs/validation/hard_cases.md). After the shifting of Xu, Stansby & Laurence,
 J. Comput. Phys. 228 (2009) 6703 (particles displaced along the lines to their neighbours, a step length
 proportional to a signal speed times dt), in a truncated, pairwise-symmetric form: the drift of each step
 adds to x_i

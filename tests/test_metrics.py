@@ -22,7 +22,7 @@ def run_with_metrics(scene, tmp_path, device, particle, substrate=None):
 def test_an_elastic_block_rebounds_at_its_impact_speed(tmp_path, device):
     """A 2 mm elastic block at 20 m/s is in contact for about 2 L / c = 0.7 us, then free: its centre of mass
     leaves at the impact speed in the continuum limit. The kinematic rigid wall destroys the normal kinetic
-    energy of the layer that meets it (README: rigid walls), an O(spacing) loss: the rebound speed must stay
+    energy of the layer that meets it (docs/methods.md: rigid walls), an O(spacing) loss: the rebound speed must stay
     under the energy bound and approach the impact speed as the spacing halves."""
     v, runs = 20.0, {}
     for method, spacing in (("sph", 0.25e-3), ("sph", 0.125e-3), ("wilkins", 0.25e-3)):
@@ -64,7 +64,7 @@ def test_taylor_bar_flattening_is_its_radius_ratio(tmp_path, device):
 
 def test_a_pair_of_identical_bars_gives_the_wall_metrics(tmp_path, device):
     """Two identical plastic SPH bars closing at 2 x 20 m/s are, by symmetry, each a bar on a rigid wall at the
-    impact plane (README: contact, same numbers to round-off): the substrate metrics must see that."""
+    impact plane (docs/methods.md: the SPH contact surface, same numbers to round-off): the substrate metrics must see that."""
     plastic, k = '{ type = "perfectly_plastic", yield_stress = 0.3e9 }', 2.0 / 3.0 * 80e9  # Poisson's ratio 0
     pair = bars("sph", "sph", length=2e-3, spacing=0.125e-3, bulk=k, strength=plastic)
     wall = parse_scene_text(scene_text([dict(name="right", method="sph", shape=rect(0.0, 0.0, 2e-3, 1e-3),

@@ -1,4 +1,4 @@
-"""SPH particle shift ([numerics] particle_shift; kernels/sph.py shift_positions, README "What the code does").
+"""SPH particle shift ([numerics] particle_shift; kernels/sph.py shift_positions, docs/methods.md: particle shift).
 
 Pass criteria:
 - off: a scene without the key builds the kernels of before (no "_sh" module), allocates no shift array and

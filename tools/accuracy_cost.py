@@ -18,7 +18,7 @@ which none of these problems has, so they are not a variant here.
 
 Time: the stepping loop only (after ``Solver.prime()``, which compiles and loads the kernels), so that the
 figure is what a long sweep pays per run; on the CPU the process's CPU time (Warp runs CPU kernels on the calling
-thread; other jobs on the machine do not inflate it), on a GPU the wall time. Both are in the JSON. Prints one JSON document; --markdown adds the README table;
+thread; other jobs on the machine do not inflate it), on a GPU the wall time. Both are in the JSON. Prints one JSON document; --markdown adds the table of docs/performance.md;
 --png draws error against wall time per problem with each problem's Pareto front (needs matplotlib).
 """
 

@@ -5,7 +5,7 @@
 Runs scenarios/bars_rebound.toml for the pairs mesh-mesh, SPH-SPH and SPH-mesh, with `cells` cells
 (or particles) along each bar (128: the bars 8 mm x 0.5 mm), and the same bar against a rigid wall.
 Prints JSON rows: rebound speed / impact speed (the right bar's mean velocity), total energy after /
-before, momentum imbalance, steps and wall time; --markdown adds the README table.
+before, momentum imbalance, steps and wall time; --markdown adds the table of docs/validation/contact.md.
 """
 
 import argparse

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU figures of the README, in one go, on a machine with warp importable
+# The GPU figures of docs/performance.md and docs/validation/, in one go, on a machine with warp importable
 # (e.g. PYTHONPATH set to an unpacked Warp wheel). Writes JSON/text into $1.
 #   tools/gpu_validation.sh OUTDIR [DEVICE]
 set -uo pipefail
@@ -14,7 +14,7 @@ for p in float64 float32; do
     --markdown > "$out/taylor_$p.txt" 2> "$out/taylor_$p.log"
 done
 python3 "$root/tools/bench_wilkins.py" --device "$dev" --out "$out/bench_wilkins.json" > /dev/null 2> "$out/bench_wilkins.log"
-for p in float32 float64; do  # README: Batched sweeps (20000 particles a case, 16 cases, batches of 8)
+for p in float32 float64; do  # docs/performance.md: batched sweeps (20000 particles a case, 16 cases, batches of 8)
   python3 "$root/tools/bench_batched.py" --device "$dev" --precision $p --out "$out/bench_batched_$p.json" \
     > /dev/null 2> "$out/bench_batched_$p.log"
 done

@@ -4,7 +4,7 @@
                                   [--method wilkins --mesh polygon] [--set numerics.KEY=VALUE ...]
 
 Prints one JSON document (one row per speed x spacing) and, with --markdown,
-the README table. Final length = x_max - x_min of the bar at end_time (80 us),
+the table of docs/validation/taylor_steel.md. Final length = x_max - x_min of the bar at end_time (80 us),
 particle extents included (DESIGN.md results contract).
 """
 

@@ -54,7 +54,7 @@ CUDA_ENV = "WARP_IMPACT_CUDA_BATCH"  # "1": allow batches on CUDA (developers' d
 
 def on_cuda_refused(device) -> str | None:
     """Batches are refused on CUDA: measured on an NVIDIA H100 and an H200, a batched case there departs
-    from its one-by-one run (which matches the CPU) beyond round-off (README: On CUDA), cause not found yet."""
+    from its one-by-one run (which matches the CPU) beyond round-off (docs/robustness.md: on CUDA), cause not found yet."""
     from .solver import resolve_device
 
     try:

@@ -22,7 +22,7 @@ allocated or launched.
 SPH master surface (``[[contact]] sph_surface``): "smooth" (default) makes each outer surface particle's
 piece of the surface its tangent plane (kernels/contact.py: surface_normals, surface_planes), so that a flat
 SPH surface is flat; "disks" keeps the union of disks of half a spacing, corrugated at the spacing (a
-grazing SPH block on SPH was thrown up at 9 degrees by it; README: Contact between bodies).
+grazing SPH block on SPH was thrown up at 9 degrees by it; docs/validation/contact.md: the SPH contact surface).
 
 SPH surface particles: those whose kernel support is cut, Shepard sum
 S = sum_j W_ij A_j < SURFACE_BELOW. S is 1 inside a body on a regular
@@ -35,7 +35,7 @@ and a feature others can hit: particles pressed into a disordered contact
 surface reach S >= 0.95 (up to 1.35 in the copper case at 16 across, 174 of
 the 216 particles touching the other body by 4 ns), and with only the surface
 particles as slaves those passed through the other body's surface (disks
-overlapping by 0.996 spacing; README, hard cases). Testing every particle costs
+overlapping by 0.996 spacing; docs/notes/2026-12-measurements.md: contact). Testing every particle costs
 +37 % of the contact stage there (4.45 against 3.26 ms a step, 2454 particles,
 CPU, launches not captured).
 

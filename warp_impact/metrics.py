@@ -1,7 +1,7 @@
 """Coating-impact metrics of one run: a particle on a rigid wall now, a particle on a substrate body later.
 
 Computed on the host from two :class:`Snapshot` s (after the t = 0 priming step
-and at the end) and the run's summary (README, "Sweeps: metrics").
+and at the end) and the run's summary (docs/sweeps.md: metrics).
 
 The impact normal ``n`` points from the target into the particle's side:
 the wall's normal with a rigid wall (and no substrate), else the direction of
@@ -113,7 +113,7 @@ def _nearest(a: np.ndarray, b: np.ndarray, chunk: int = 2048) -> np.ndarray:
 
 def coating_metrics(scene, start: Snapshot, end: Snapshot, summary: dict, particle: str,
                     substrate: str | None = None) -> dict:
-    """The sweep row's metrics (README, "Sweeps: metrics"); NaN where a metric does not apply."""
+    """The sweep row's metrics (docs/sweeps.md: metrics); NaN where a metric does not apply."""
     names = [b.name for b in scene.bodies]
     ip = names.index(particle)
     js = names.index(substrate) if substrate is not None else None

@@ -74,7 +74,7 @@ A table value may replace a whole table or entry (``boundary.0={type="symmetry",
 An override may add a key the file lacks; everything is validated after the overrides.
 
 Sweep files (``warp-impact sweep``, warp_impact/sweep.py) vary a base scene with these same
-override paths: ``[grid]`` and ``[zip]`` lists of values, ``[set]`` fixed values (README: Sweeps).
+override paths: ``[grid]`` and ``[zip]`` lists of values, ``[set]`` fixed values (docs/sweeps.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Parameter sweeps: a base scene x a grid x zipped lists of overrides, run in-process or on dask.distributed.
 
-Sweep file (TOML; README "Sweeps")::
+Sweep file (TOML; docs/sweeps.md)::
 
     [sweep]
     base = "coating_particle.toml"   # scene file, relative to the sweep file (required)

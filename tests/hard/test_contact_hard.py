@@ -1,5 +1,5 @@
 """Hard contact cases: a copper sphere on copper at 1200 m/s, a molten particle spreading, rubber rings
-bouncing, corner-first and grazing contact (README "Guards, input checking, hard cases").
+bouncing, corner-first and grazing contact (docs/validation/hard_cases.md).
 
 Each test states its pass criterion. Sizes are small on the CPU; WARP_IMPACT_HARD_LARGE=1 runs the
 larger ones given in each test (for a GPU).
@@ -294,7 +294,7 @@ def test_molten_particle_keeps_its_particles_apart(device):
 def test_molten_particle_pairs_without_the_particle_shift(device):
     """The particle-size criterion of test_molten_particle_keeps_its_particles_apart_in_their_own_size without
     the particle shift ([numerics] particle_shift = 0): measured 0.010 (0.04 by 4 ns; with the viscosity's shear
-    switch off 0.04 at 20 ns; XSPH, a pair hourglass viscosity: README, hard cases)."""
+    switch off 0.04 at 20 ns; XSPH, a pair hourglass viscosity: docs/validation/hard_cases.md)."""
     _, nearest = drop_nearest_pairs(device, ["numerics.particle_shift=0"])
     assert nearest > 0.5, nearest
 
@@ -438,7 +438,7 @@ def test_corner_first_and_grazing_contact(device, kind, pair, precision):
     Pass, at 10 stops: no overlap between the bodies beyond 1 % of the spacing (mesh nodes inside the other
     body, SPH disks inside a mesh or overlapping other SPH disks); no spurious energy gain (the total never
     exceeds E0 by 0.1 % nor rises 0.1 % above its lowest value so far). Measured (float64) in
-    README "Guards, input checking, hard cases"."""
+    docs/validation/hard_cases.md."""
     sc, sp = pair_scene(kind, *pair, precision)
     s = Solver(sc, device)
     depth = []

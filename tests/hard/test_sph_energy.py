@@ -1,4 +1,4 @@
-"""Where corrected SPH made energy in jets, and the fixes (README "Guards, input checking, hard cases").
+"""Where corrected SPH made energy in jets, and the fixes (docs/notes/2026-12-measurements.md: fixes found by the hard cases).
 
 Measured with tools/energy_budget.py on a copper sphere hitting a copper substrate at 1200 m/s
 (tests/hard/test_contact_hard.py): jet-tip particles (3 neighbours) took the moment-matrix fallback, whose

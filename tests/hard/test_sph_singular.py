@@ -1,6 +1,6 @@
 """Near-singular moment matrices in corrected SPH: isolated particles and a one-particle-thick jet.
 
-The documented guard (README "Guards, input checking, hard cases", kernels/sph.py): B = T^-1 with T's
+The documented guard (docs/methods.md: corrected SPH, kernels/sph.py): B = T^-1 with T's
 eigenvalues floored at singular_guard * lambda_max (continuous in T); each clamped particle-step is counted
 (summary.json `singular_moment_fallbacks`, particle-steps).
 

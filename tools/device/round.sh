@@ -13,7 +13,7 @@ stage=${1:?stage}; budget=${2:-540}; dev=cuda:0
 out=${OUT:-/tmp/out}; mkdir -p "$out"; cd /tmp || exit 1
 T() { timeout "$1" "${@:2}"; }  # each part under its own limit so that the call returns what it has
 case $stage in
-  suite)  # the batch diagnosis first: it is the open question (README: On CUDA)
+  suite)  # the batch diagnosis first: it is the open question (docs/robustness.md: on CUDA)
     T 120 python3 "$REPO/tools/device/batched_diag.py" "$REPO" $dev 150 2>&1 | grep -v "^Module" | tee "$out/batched_diag.txt"
     T 300 python3 -m pytest "$REPO/tests" -q -p no:cacheprovider -rfE --junitxml="$out/suite.xml" > "$out/suite.txt" 2>&1
     tail -5 "$out/suite.txt"; grep -E "^(FAILED|ERROR)" "$out/suite.txt" | head -40
