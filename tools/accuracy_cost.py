@@ -152,8 +152,7 @@ def conduction(device, precision, method, mesh, dx):
     if s.p:
         x = s.p.x.numpy()
     else:
-        from warp_impact.conduction import _cell_centroids
-        x = _cell_centroids(*s.mesh.connectivity, s.mesh.x.numpy())
+        x = s.mesh.topology.centroids(s.mesh.x.numpy(), "origin")
     r2 = (x**2).sum(axis=1)
     t0 = SIGMA0**2 / (2 * ALPHA)
     dT = 500.0

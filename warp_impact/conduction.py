@@ -18,8 +18,8 @@ import warp as wp
 
 from . import geometry
 from .kernels import thermal as kt
-from .mesh import face_adjacency
 from .scene import SceneError
+from .topology import MeshTopology
 
 
 @dataclass
@@ -97,7 +97,7 @@ def apply_initial_temperatures(scene, particles, mesh, body_index: dict) -> None
         if method == "sph":
             body, pts = sset.body.numpy(), sset.x.numpy()
         else:
-            body, pts = sset.cell_body.numpy(), _cell_centroids(*sset.connectivity, sset.x.numpy())
+            body, pts = sset.cell_body.numpy(), sset.topology.centroids(sset.x.numpy(), "origin")
         t = region_temperatures(scene, scene.initial, "initial", body_index, body, pts, method)
         if t is None:
             continue
@@ -109,15 +109,9 @@ def apply_initial_temperatures(scene, particles, mesh, body_index: dict) -> None
 
 
 def _cell_centroids(cell_start, cell_nodes, x):
-    cs = np.asarray(cell_start, dtype=np.int64)
-    owner = np.repeat(np.arange(len(cs) - 1), np.diff(cs))
-    nxt = np.arange(len(cell_nodes)) + 1
-    nxt[cs[1:] - 1] = cs[:-1]
-    a, b = x[cell_nodes], x[cell_nodes[nxt]]
-    cr = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
-    area = np.bincount(owner, cr) / 2
-    return np.column_stack([np.bincount(owner, (a[:, 0] + b[:, 0]) * cr),
-                            np.bincount(owner, (a[:, 1] + b[:, 1]) * cr)]) / (6 * area[:, None])
+    """Cell centroids (the shoelace about the origin) of a mesh given by its arrays (tests, tools): a solver's
+    mesh has them from mesh.topology."""
+    return MeshTopology(cell_start, cell_nodes).centroids(x, "origin")
 
 
 class ConductionStage:
@@ -126,7 +120,8 @@ class ConductionStage:
     def __init__(self, scene, scalar, axisym: bool, device: str, particles, mesh, body_index: dict, contact=None,
                  n_scenes: int = 1):
         self.KT = kt.build_thermal(scalar, axisym)
-        self.c = contact if contact is not None and contact.heat else None  # heat crosses contacts
+        # heat crosses contacts: what conduction reads of the contact stage (contact.py: ContactHeatLinks)
+        self.c = contact.heat_links() if contact is not None else None
         self.n_max = int(scene.numerics.conduction_substeps)
         self.device = device
         self.n_scenes = n_scenes
@@ -156,13 +151,14 @@ class ConductionStage:
             if particles.peak_t.shape[0]:
                 wp.copy(particles.peak_t, particles.temp)
         n_c = mesh.n_cells if mesh else 0
-        k = len(mesh.connectivity[1]) if mesh else 0
+        k = mesh.topology.n_corners if mesh else 0
         c_fixed = zeros(scalar, 0)
-        nbr = opp = np.zeros(0, dtype=np.int32)
+        nbr = opp = zeros(int, 0)
         if mesh:
-            cs, cn = mesh.connectivity
-            nbr, opp = face_adjacency(cs, cn)
-            c_fixed = fixed(mesh.temp, mesh.cell_body.numpy(), _cell_centroids(cs, cn, mesh.x.numpy()), "wilkins")
+            faces = mesh.topology.device_arrays(device)
+            nbr, opp = faces.corner_nbr, faces.corner_opp
+            c_fixed = fixed(mesh.temp, mesh.cell_body.numpy(), mesh.topology.centroids(mesh.x.numpy(), "origin"),
+                            "wilkins")
             if mesh.peak_t.shape[0]:
                 wp.copy(mesh.peak_t, mesh.temp)
         self.a = ConductionArrays(
@@ -170,7 +166,7 @@ class ConductionStage:
             th_clock=wp.array(th.ravel(), dtype=wp.float64, device=device),
             flux=zeros(self.KT.vec2, n_p), self_term=zeros(scalar, n_p), grad=zeros(self.KT.vec2, n_p),
             t_prev=zeros(scalar, n_p), p_fixed=p_fixed,
-            corner_nbr=wp.array(nbr, dtype=int, device=device), corner_opp=wp.array(opp, dtype=int, device=device),
+            corner_nbr=nbr, corner_opp=opp,
             corner_g=zeros(scalar, k), corner_w=zeros(self.KT.vec2, k), cell_lsq=zeros(self.KT.mat22, n_c),
             cell_grad=zeros(self.KT.vec2, n_c), centre=zeros(wp.vec2d, n_c), heat=zeros(scalar, n_c), c_fixed=c_fixed,
             **{k: zeros(self.KT.vec2 if k.startswith("pair") else scalar, self.c.n if self.c else 0)
@@ -201,7 +197,7 @@ class ConductionStage:
             wp.launch(K.cell_centroids, m.n_cells, inputs=[m.x, m.cell_start, m.cell_nodes, a.centre], device=d)
         if c:
             wp.launch(K.contact_conductance, c.n,
-                      inputs=[c.n_sph, c.h_a, c.h_a2, c.h_w2, c.next, c.node_of_d, c.seg_cell, a.props,
+                      inputs=[c.n_sph, c.h_a, c.h_a2, c.h_w2, c.next, c.node_of, c.seg_cell, a.props,
                               self._of(p, "mat_id"),
                               self._of(p, "vol_next"), self._of(p, "half_spacing"), self._of(m, "mat_id"),
                               self._of(m, "x"), a.centre, self._of(p, "x"), a.pair_g, a.facet], device=d)

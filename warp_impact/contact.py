@@ -51,12 +51,13 @@ apart, against round-off and 1.3 % / 3.1 % with the carried masses.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import warp as wp
 
 from .kernels import contact as kc
 from .kernels.neighbors import auto_dims
-from .mesh import face_adjacency
 from .state import np_scalar
 
 SURFACE_BELOW = 0.95
@@ -131,6 +132,30 @@ def penalty_tables(scene, pairs):
         if c.normal == "penalty":
             pen[i, j] = pen[j, i] = 1
     return pen
+
+
+@dataclass(frozen=True)
+class ContactHeatLinks:
+    """What the conduction stage reads of the contact stage for heat across contacts (kernels/thermal.py:
+    contact_conductance, contact_gather, contact_rate): the contact points' layout, the facet pairs the last
+    contact stage found (updated in place each step) and the grid it built over the gathered points.
+
+    Contact points: the n_sph SPH particles first, then the mesh boundary nodes (point n_sph + i is mesh node
+    node_of[i]); a mesh point's facet is the boundary segment point -> next[point]."""
+
+    n: int  # contact points
+    n_sph: int  # SPH particles among them (the first n_sph)
+    next: wp.array  # int (n,): the next point along the mesh boundary (counter-clockwise), -1 for particles
+    node_of: wp.array  # int (n - n_sph,): the mesh node of each mesh point
+    seg_cell: wp.array  # int (n,): the cell whose free face the point's facet is, -1 for particles
+    corner_pt: wp.array  # int (K,) per mesh corner: the point whose facet the corner's face is, -1 on inner faces
+    h_a: wp.array  # int (n,): the feature of the facet's pair, -1 = none (state: found by the contact stage)
+    h_a2: wp.array  # int (n,): the overhang's segment, -1 = none
+    h_w2: wp.array  # (n,) the overhang's share
+    active: wp.array  # int (n,): the point takes part (kernels/contact.py: gather_*)
+    x3: wp.array  # vec3 (n,): the gathered positions (the grid's points)
+    grid: wp.HashGrid  # the contact grid over x3 (its id is read at each launch)
+    r_heat: float  # the gather radius of the exchange (m)
 
 
 class ContactSet:
@@ -280,11 +305,8 @@ class ContactSet:
         seg_cell = np.full(n, -1, dtype=np.int32)
         corner_pt = np.zeros(0, dtype=np.int32)
         if mesh:
-            cs, cn = (np.asarray(a, dtype=np.int64) for a in mesh.connectivity)
-            nbr, _ = face_adjacency(cs, cn)
-            owner = np.repeat(np.arange(len(cs) - 1), np.diff(cs))
-            nxt_corner = np.arange(len(cn)) + 1
-            nxt_corner[cs[1:] - 1] = cs[:-1]
+            t = mesh.topology
+            cn, nbr, owner, nxt_corner = t.cell_nodes, t.corner_nbr, t.owner, t.next
             local = np.full(mesh.n_nodes, -1)
             local[node_of] = np.arange(len(node_of)) + n_sph
             k = local[cn]  # the contact point of each corner's node
@@ -305,6 +327,14 @@ class ContactSet:
         self.r_heat = self.r_slave + 2.25 * seg_max
         self._gather_points()  # the conduction stage gathers over this grid before the first contact stage
         self.grid.build(self.x3, self.r_slave)
+
+    def heat_links(self) -> ContactHeatLinks | None:
+        """The arrays of heat across contacts that the conduction stage reads (None when no pair conducts)."""
+        if not self.heat:
+            return None
+        return ContactHeatLinks(n=self.n, n_sph=self.n_sph, next=self.next, node_of=self.node_of_d,
+                                seg_cell=self.seg_cell, corner_pt=self.corner_pt, h_a=self.h_a, h_a2=self.h_a2,
+                                h_w2=self.h_w2, active=self.active, x3=self.x3, grid=self.grid, r_heat=self.r_heat)
 
     def after_import(self):
         """A restored state: rebuild the grid that the next conduction stage gathers over (as the last

@@ -40,6 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .topology import MeshTopology, corner_maps, edge_runs
+from .topology import cross as _cross
+
 __all__ = ["MeshError", "PolyMesh", "CornerLayout", "mesh_for_shape", "read_mesh", "check_mesh",
            "corner_layout", "face_adjacency", "KINDS"]
 
@@ -102,35 +105,7 @@ def _csr(sizes: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
 
 
-def _corners(cell_start: np.ndarray):
-    """corner -> cell, next corner, previous corner (within the cell)."""
-    cs = np.asarray(cell_start, dtype=np.int64)
-    sizes = np.diff(cs)
-    K = int(cs[-1])
-    cell = np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
-    nxt = np.arange(1, K + 1, dtype=np.int64)
-    nxt[cs[1:] - 1] = cs[:-1]
-    prv = np.arange(-1, K - 1, dtype=np.int64)
-    prv[cs[:-1]] = cs[1:] - 1
-    return cell, nxt, prv
-
-
-def _cross(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _area_centroid(pts, cn, cs, cell, nxt):
-    """Signed areas and centroids, computed relative to each cell's first node (for round-off)."""
-    n_cells = len(cs) - 1
-    ref = pts[cn[np.asarray(cs[:-1], dtype=np.int64)]]
-    d = pts[cn] - ref[cell]
-    dn = d[nxt]
-    cr = _cross(d, dn)
-    area = 0.5 * np.bincount(cell, cr, n_cells)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cx = np.bincount(cell, (d[:, 0] + dn[:, 0]) * cr, n_cells) / (6 * area)
-        cy = np.bincount(cell, (d[:, 1] + dn[:, 1]) * cr, n_cells) / (6 * area)
-    return area, ref + np.column_stack([cx, cy])
+_corners = corner_maps  # corner -> cell, next corner, previous corner (within the cell)
 
 
 def _xy(p) -> str:
@@ -533,7 +508,8 @@ def check_mesh(mesh: PolyMesh, label: str = "mesh", axisymmetric: bool = False) 
         i = int(np.argmax(sizes < 3))
         raise MeshError(f"{label}: cell {i} has {int(sizes[i])} nodes; a cell needs at least 3")
     M, C = len(pts), len(sizes)
-    cell, nxt, prv = _corners(cs)
+    topo = MeshTopology(cs, cn, M)  # the corner maps (of cell_start alone: they outlive a reorientation)
+    cell, nxt = topo.owner, topo.next
     if cn.min() < 0 or cn.max() >= M:
         c = int(np.argmax((cn < 0) | (cn >= M)))
         raise MeshError(f"{label}: cell {int(cell[c])} refers to node {int(cn[c])}; nodes are 0..{M - 1}")
@@ -567,7 +543,7 @@ def check_mesh(mesh: PolyMesh, label: str = "mesh", axisymmetric: bool = False) 
         i, k = int(sk[rep[0]] // M), int(sk[rep[0]] % M)
         raise MeshError(f"{label}: {_cell_desc(pts, cs, cn, i)} lists node {k} twice (non-simple cell)")
     _check_simple(pts, cs, cn, sizes, label)
-    area, _ = _area_centroid(pts, cn, cs, cell, nxt)
+    area = topo.areas_centroids(pts)[0]
     mean = float(np.abs(area).mean())
     flat = np.abs(area) <= 1e-12 * mean
     if flat.any():
@@ -642,18 +618,8 @@ def _check_simple(pts, cs, cn, sizes, label):
                                 f"{ii[e]}-{ii[e] + 1} and {jj[e]}-{(jj[e] + 1) % k} cross or touch (non-simple cell)")
 
 
-def _edge_runs(cn, nxt, M):
-    a, b = cn, cn[nxt]
-    key = np.minimum(a, b) * M + np.maximum(a, b)
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    starts = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]]))
-    counts = np.diff(np.concatenate([starts, [len(ks)]]))
-    return order, starts, counts
-
-
 def _check_edges(pts, cs, cn, cell, nxt, M, label):
-    order, starts, counts = _edge_runs(cn, nxt, M)
+    order, starts, counts = edge_runs(cn, nxt, M)
     if counts.max() > 2:
         r = int(np.argmax(counts > 2))
         cs_ = order[starts[r]:starts[r] + counts[r]]
@@ -673,7 +639,7 @@ def _check_edges(pts, cs, cn, cell, nxt, M, label):
 
 # --------------------------------------------------------------------------- device layout
 
-def corner_layout(mesh: PolyMesh, axisymmetric: bool = False) -> CornerLayout:
+def corner_layout(mesh: PolyMesh, axisymmetric: bool = False, topology: MeshTopology | None = None) -> CornerLayout:
     """Corners, node -> corner CSR, corner areas / volumes / normals and the free boundary (numpy).
 
     Corner c is (cell corner_cell[c], node cell_nodes[c]). Its sub-polygon is (x_k, midpoint of the
@@ -681,11 +647,12 @@ def corner_layout(mesh: PolyMesh, axisymmetric: bool = False) -> CornerLayout:
     axisymmetry corner_volume = 2 pi r_c A_c with r_c the sub-polygon's centroid radius (they sum to
     the cell's volume of revolution, 2 pi y_centroid A). corner_normal = 0.5 (y_next - y_prev,
     x_prev - x_next): half the outward (length-weighted) normals of the two edges at the node, so
-    that sum_k dS = 0 and sum_k x_k (x) dS = A I on every cell."""
-    pts, cs, cn = mesh.points, mesh.cell_start, mesh.cell_nodes.astype(np.int64)
-    C, M = mesh.n_cells, mesh.n_nodes
-    cell, nxt, prv = _corners(cs)
-    area, cen = _area_centroid(pts, cn, cs, cell, nxt)
+    that sum_k dS = 0 and sum_k x_k (x) dS = A I on every cell. topology: the mesh's MeshTopology (made
+    here when not given)."""
+    pts = mesh.points
+    t = topology if topology is not None else MeshTopology(mesh.cell_start, mesh.cell_nodes, mesh.n_nodes)
+    cn, cell, nxt, prv = t.cell_nodes, t.owner, t.next, t.prev
+    area, cen = t.areas_centroids(pts)
     d = pts[cn] - cen[cell]
     dn, dp = d[nxt], d[prv]
     q1, q3 = 0.5 * (d + dn), 0.5 * (dp + d)
@@ -697,37 +664,8 @@ def corner_layout(mesh: PolyMesh, axisymmetric: bool = False) -> CornerLayout:
         volume = 2 * np.pi * (cen[cell, 1] * corner_area + my)
     x = pts[cn]
     normal = 0.5 * np.column_stack([x[nxt, 1] - x[prv, 1], x[prv, 0] - x[nxt, 0]])
-    node_corners = np.argsort(cn, kind="stable")
-    node_start = _csr(np.bincount(cn, minlength=M))
-    order, starts, counts = _edge_runs(cn, nxt, M)
-    b = order[starts[counts == 1]]
-    b.sort()
-    edges = np.column_stack([cn[b], cn[nxt[b]]])
-    is_b = np.zeros(M, dtype=bool)
-    is_b[edges.ravel()] = True
     i32 = lambda a: np.ascontiguousarray(a, dtype=np.int32)
-    return CornerLayout(corner_cell=i32(cell), corner_node=i32(cn), node_start=i32(node_start),
-                        node_corners=i32(node_corners), corner_area=corner_area, corner_volume=volume,
+    return CornerLayout(corner_cell=i32(cell), corner_node=i32(cn), node_start=i32(t.node_start),
+                        node_corners=i32(t.node_corners), corner_area=corner_area, corner_volume=volume,
                         corner_normal=normal, cell_area=area, cell_centroid=cen,
-                        boundary_edges=i32(edges.reshape(-1, 2)), is_boundary_node=is_b)
-
-
-def face_adjacency(cell_start: np.ndarray, cell_nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Across each face: (corner_nbr, corner_opp), int32 (K,) (numpy, once).
-
-    Face c is the edge from node cell_nodes[c] to the next node of its cell. corner_nbr[c] is the
-    cell on its other side (-1 on a free boundary) and corner_opp[c] that cell's corner of the same
-    face (which runs the other way in a consistently oriented mesh), -1 on a free boundary."""
-    cs = np.asarray(cell_start, dtype=np.int64)
-    cn = np.asarray(cell_nodes, dtype=np.int64)
-    cell, nxt, _ = _corners(cs)
-    m = int(cn.max()) + 1 if len(cn) else 1
-    key = cn * m + cn[nxt]
-    rev = cn[nxt] * m + cn
-    order = np.argsort(key, kind="stable")
-    pos = np.searchsorted(key[order], rev)
-    pos = np.minimum(pos, len(key) - 1)
-    found = key[order][pos] == rev
-    opp = np.where(found, order[pos], -1)
-    nbr = np.where(found, cell[np.maximum(opp, 0)], -1)
-    return np.ascontiguousarray(nbr, dtype=np.int32), np.ascontiguousarray(opp, dtype=np.int32)
+                        boundary_edges=t.boundary_edges, is_boundary_node=t.is_boundary_node)

@@ -63,10 +63,7 @@ def snapshot(solver) -> Snapshot:
     if m:
         x, nb, cb = m.x.numpy().astype(np.float64), m.node_body.numpy(), m.cell_body.numpy()
         xs.append(x), pads.append(np.zeros(len(x))), bodies.append(nb)
-        cs, cn = m.connectivity
-        owner = np.repeat(np.arange(len(cs) - 1), np.diff(cs))
-        cen = np.column_stack([np.bincount(owner, x[cn, 0]), np.bincount(owner, x[cn, 1])]) / np.diff(cs)[:, None]
-        hx.append(cen), ht.append(temps(m.peak_t, m.temp, cb)), hb.append(cb)
+        hx.append(m.topology.vertex_means(x)), ht.append(temps(m.peak_t, m.temp, cb)), hb.append(cb)
     tot = solver.body_totals()
     return Snapshot(np.concatenate(xs), np.concatenate(pads), np.concatenate(bodies), np.concatenate(hx),
                     np.concatenate(ht), np.concatenate(hb), tot[:, ks.TOT_MASS].copy(),

@@ -181,11 +181,7 @@ class Solver:
                 half = half[self.p.scene.numpy() == k]
             yield float(2.0 * half.min())
         if self.mesh:
-            cs, cn = self.mesh.connectivity
-            x = self.mesh.x.numpy()
-            nxt = np.arange(len(cn)) + 1
-            nxt[cs[1:] - 1] = cs[:-1]
-            yield float(np.linalg.norm(x[cn[nxt]] - x[cn], axis=1).min())
+            yield float(self.mesh.topology.edge_lengths(self.mesh.x.numpy()).min())
 
     @property
     def counts(self):
@@ -344,22 +340,7 @@ class Solver:
                 dt[p.scene.numpy() != s] = np.inf
             k[ks.FAULT_PARTICLE] = int(np.argmin(dt))
         if self.mesh:
-            cs, cn = self.mesh.connectivity
-            x = self.mesh.x.numpy()
-            owner = np.repeat(np.arange(len(cs) - 1), np.diff(cs))
-            nxt = np.arange(len(cn)) + 1
-            nxt[cs[1:] - 1] = cs[:-1]
-            a, b = x[cn], x[cn[nxt]]
-            cr = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
-            area = np.bincount(owner, cr) / 2
-            cen = np.column_stack([np.bincount(owner, (a[:, 0] + b[:, 0]) * cr),
-                                   np.bincount(owner, (a[:, 1] + b[:, 1]) * cr)]) / (6 * area[:, None])
-            e = b - a
-            r = cen[owner] - a
-            d = np.abs(r[:, 0] * e[:, 1] - r[:, 1] * e[:, 0]) / np.maximum(np.linalg.norm(e, axis=1), 1e-300)
-            lmin = np.full(len(area), np.inf)
-            np.minimum.at(lmin, owner, 2 * d)
-            k[ks.FAULT_CELL] = int(np.argmin(lmin))
+            k[ks.FAULT_CELL] = int(np.argmin(self.mesh.topology.cell_lengths(self.mesh.x.numpy())))
 
     def _raise_fault(self, c, k):
         raise SimulationFault(self.fault_message(c, k))

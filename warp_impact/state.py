@@ -250,50 +250,52 @@ class MeshCells:
     cell_elapsed: wp.array  # the period of its last update (s)
     corner_impulse: wp.array  # vec2 (K,): a cell's impulse for its nodes, consumed by node_update
     boundary_edges: object = None  # host (E, 2) int32: free-boundary edges a -> b, counter-clockwise, all bodies
-    connectivity: tuple = ()  # host copies (points0, cell_start, cell_nodes) for output
+    #                                (topology.boundary_edges)
+    connectivity: tuple = ()  # host int32 copies (cell_start, cell_nodes) for output
+    topology: object = None  # MeshTopology of all bodies (warp_impact/topology.py): corner, face, boundary maps;
+    #                          cell_start, cell_nodes, node_start, node_corners above are its device copies
 
 
 def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, strength_on, body_index, local=False):
-    from .mesh import corner_layout, mesh_for_shape
+    from .mesh import PolyMesh, corner_layout, mesh_for_shape
+    from .topology import MeshTopology
 
     axisym = scene.scene.geometry == "axisymmetric"
     mats, table, mat_ids = material_table(scene, KW.Material, KW.vec2, device, strength_on)
-    pts, starts, nodes, cmass, cbody, cmat, nmass, nbody, vel, ctemp = [], [0], [], [], [], [], [], [], [], []
-    node_corner_lists, bedges = [], []
+    pts, starts, nodes, crho, cbody, cmat, nbody, vel, ctemp = [], [0], [], [], [], [], [], [], []
     n_off = k_off = 0
     for b in scene.bodies:
         if b.method != "wilkins":
             continue
         mesh = mesh_for_shape(b.shape, b.spacing, b.mesh, axisym, f"body {b.name!r}")  # checked
-        lay = corner_layout(mesh, axisym)
-        rho0 = scene.material(b.material).density
-        cvol = lay.corner_volume if axisym else lay.corner_area
-        nm = np.zeros(mesh.n_nodes)
-        np.add.at(nm, lay.corner_node, rho0 * cvol)
-        cell_vol = np.zeros(mesh.n_cells)
-        np.add.at(cell_vol, lay.corner_cell, cvol)
         pts.append(mesh.points)
         starts.extend((mesh.cell_start[1:] + k_off).tolist())
         nodes.append(mesh.cell_nodes + n_off)
-        node_corner_lists.append((lay.node_start, lay.node_corners + k_off))
-        bedges.append(lay.boundary_edges + n_off)
-        cmass.append(rho0 * cell_vol)
+        crho.append(np.full(mesh.n_cells, scene.material(b.material).density))
         cbody.append(np.full(mesh.n_cells, body_index[b.name]))
         cmat.append(np.full(mesh.n_cells, mat_ids[b.material]))
-        nmass.append(nm)
         nbody.append(np.full(mesh.n_nodes, body_index[b.name]))
         vel.append(np.tile(np.asarray(b.velocity, dtype=np.float64), (mesh.n_nodes, 1)))
         ctemp.append(np.full(mesh.n_cells, b.temperature))
         n_off += mesh.n_nodes
         k_off += len(mesh.cell_nodes)
-    # node -> corner CSR of all bodies
-    ns, nc = [0], []
-    for start, corners in node_corner_lists:
-        ns.extend((np.asarray(start[1:]) + ns[-1] - start[0]).tolist())
-        nc.append(corners)
     f = np_scalar(scalar)
     x = np.concatenate(pts)
     n_nodes, n_cells = len(x), len(starts) - 1
+    cell_start = np.asarray(starts, dtype=np.int32)
+    cell_nodes = np.concatenate(nodes).astype(np.int32)
+    # one topology and one corner layout of all bodies (every sum of the layout runs within a cell or over
+    # a node's corners, which belong to one body: the same numbers as body by body)
+    topo = MeshTopology(cell_start, cell_nodes, n_nodes)
+    lay = corner_layout(PolyMesh(x, cell_start, cell_nodes), axisym, topo)
+    rho_cells = np.concatenate(crho)
+    cvol = lay.corner_volume if axisym else lay.corner_area
+    nmass = np.zeros(n_nodes)
+    np.add.at(nmass, lay.corner_node, rho_cells[topo.owner] * cvol)
+    cell_vol = np.zeros(n_cells)
+    np.add.at(cell_vol, lay.corner_cell, cvol)
+    cmass = rho_cells * cell_vol
+    dev = topo.device_arrays(device)
 
     def arr(a, dtype):
         return wp.array(np.ascontiguousarray(a), dtype=dtype, device=device)
@@ -301,22 +303,18 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
     def zeros(dtype, m):
         return wp.zeros(m, dtype=dtype, device=device)
 
-    rho_cells = np.concatenate([np.full(len(c), scene.material(b.material).density)
-                                for c, b in zip(cmass, [b for b in scene.bodies if b.method == "wilkins"])])
-    vol0 = np.concatenate(cmass) / rho_cells
+    vol0 = cmass / rho_cells
     temp = arr(np.concatenate(ctemp).astype(f), scalar) if use_temperature else zeros(scalar, 0)
     wall_p, wall_n = wall_arrays(walls, device)
-    cell_start = np.asarray(starts, dtype=np.int32)
-    cell_nodes = np.concatenate(nodes).astype(np.int32)
     return MeshCells(
         n_nodes=n_nodes, n_cells=n_cells,
-        cell_start=arr(cell_start, int), cell_nodes=arr(cell_nodes, int),
-        cell_mass=arr(np.concatenate(cmass).astype(f), scalar),
+        cell_start=dev.cell_start, cell_nodes=dev.cell_nodes,
+        cell_mass=arr(cmass.astype(f), scalar),
         cell_body=arr(np.concatenate(cbody).astype(np.int32), int),
         mat_id=arr(np.concatenate(cmat).astype(np.int32), int),
-        node_mass=arr(np.concatenate(nmass).astype(f), scalar),
+        node_mass=arr(nmass.astype(f), scalar),
         node_body=arr(np.concatenate(nbody).astype(np.int32), int),
-        node_start=arr(np.asarray(ns, dtype=np.int32), int), node_corners=arr(np.concatenate(nc).astype(np.int32), int),
+        node_start=dev.node_start, node_corners=dev.node_corners,
         on_axis=arr((axisym & (x[:, 1] == 0.0)).astype(np.int32), int),
         materials=mats, table=table,
         wall_point=wall_p, wall_normal=wall_n,
@@ -333,7 +331,8 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
         cell_dt=zeros(scalar, n_cells if local else 0), cell_elapsed=zeros(scalar, n_cells if local else 0),
         corner_impulse=zeros(KW.vec2, len(cell_nodes) if local else 0),
         connectivity=(cell_start, cell_nodes),
-        boundary_edges=np.concatenate(bedges).astype(np.int32),
+        boundary_edges=topo.boundary_edges,
+        topology=topo,
     )
 
 
