@@ -71,6 +71,8 @@ class MeshTopology:
         same face (which runs the other way), -1 on a free boundary.
     boundary_corners (E,) int64: the corners whose face is free, in corner order; boundary_edges (E, 2) int32:
         those faces as node pairs a -> b, counter-clockwise around their body (the body on the left).
+    The face maps assume a mesh that passes mesh.check_mesh (an edge in at most two cells, which run it in
+    opposite directions); the corner maps depend on cell_start alone.
     """
 
     def __init__(self, cell_start, cell_nodes, n_nodes: int | None = None):
