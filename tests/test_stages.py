@@ -71,3 +71,18 @@ def test_the_step_order_is_the_documented_one():
     the clock between the forces and the kick, contact after the drift)."""
     doc = [line.split()[0] for line in stages.__doc__.splitlines() if line.startswith("  ") and line.strip()]
     assert doc == [cls.name for cls in stages.STEP]
+
+
+def test_every_array_is_model_state_or_scratch():
+    """Each array field of Particles and MeshCells is declared exactly once as model, state or scratch
+    (warp_impact/state.py): a new array must say whether a checkpoint holds it."""
+    import dataclasses
+
+    from warp_impact import state as st
+
+    for kind in (st.Particles, st.MeshCells):
+        arrays = {f.name for f in dataclasses.fields(kind) if "wp.array" in str(f.type) or f.type == "wp.array"}
+        arrays -= {"materials", "scene"}  # built from the scene: structs and the batch's scene index
+        named = st.MODEL_ARRAYS[kind] + st.STATE_ARRAYS[kind] + st.SCRATCH_ARRAYS[kind]
+        assert sorted(named) == sorted(set(named)), f"{kind.__name__}: an array named twice"
+        assert set(named) == arrays, f"{kind.__name__}: {sorted(arrays ^ set(named))}"

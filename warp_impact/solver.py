@@ -261,8 +261,9 @@ class Solver:
 
     # -- checkpoint / restart (warp_impact/checkpoint.py) ----------------------
     def state_arrays(self) -> dict:
-        """name -> wp.array of everything the next step reads: all particle and mesh arrays, the clock
-        (t, the leapfrog's dt^(n-1/2), the stop), the counters and the totals."""
+        """name -> wp.array of everything the next step reads: the model and state arrays of the particles and
+        the mesh (warp_impact/state.py: not the scratch arrays), the clock (t, the leapfrog's dt^(n-1/2), the
+        stop), the counters, the totals and the contact set's arrays."""
         out = {"clock": self.clock, "counters": self.counters, "totals": self.totals}
         for prefix, obj in (("particles", self.p), ("mesh", self.mesh)):
             if obj is not None:
@@ -285,7 +286,9 @@ class Solver:
         ValueError naming the array when one is missing, has another shape or dtype, or when a model array
         (built from the scene: masses, connectivity, walls) differs from the one rebuilt from the scene."""
         mine = self.state_arrays()
-        extra = sorted(set(arrays) - set(mine))
+        scratch = {f"{prefix}/{k}" for prefix, kind in (("particles", st.Particles), ("mesh", st.MeshCells))
+                   for k in st.SCRATCH_ARRAYS[kind]}  # checkpoints before 2026-12-18 held them too: ignored
+        extra = sorted(set(arrays) - set(mine) - scratch)
         if extra:
             raise ValueError(f"arrays this scene does not have: {', '.join(extra[:4])}")
         for k, a in mine.items():

@@ -336,17 +336,34 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
     )
 
 
-# Arrays built from the scene alone (a restart rebuilds them and checks they match the checkpoint's).
+# What each array of Particles and MeshCells is (tests/test_stages.py checks that every array is named once):
+# MODEL   built from the scene alone (a restart rebuilds them and checks they match the checkpoint's);
+# STATE   what a step changes and the next step reads: exactly what a checkpoint holds besides the model;
+# SCRATCH per-step temporaries, written in a step before they are read (not in a checkpoint; a restart
+#         from a checkpoint without them is bit for bit: tests/test_restart.py).
 MODEL_ARRAYS = {
     Particles: ("body", "mat_id", "mass", "h", "half_spacing", "radius", "table", "wall_point", "wall_normal"),
     MeshCells: ("cell_start", "cell_nodes", "cell_mass", "cell_body", "mat_id", "node_mass", "node_body",
                 "node_start", "node_corners", "on_axis", "table", "wall_point", "wall_normal", "x_ref"),
 }
+STATE_ARRAYS = {
+    Particles: ("x", "v", "vol", "dev", "pres", "energy", "eps_p", "w_plastic", "temp", "peak_p", "peak_t",
+                "impulse", "overflow"),
+    # Wilkins cells keep their forces, viscosity and hourglass terms between their updates (local steps)
+    MeshCells: ("x", "v", "impulse", "vol", "dev", "pres", "visc", "energy", "eps_p", "w_plastic", "temp", "peak_p",
+                "peak_t", "corner_force", "hg_power", "corner_hg", "hg_energy", "cell_level", "cell_t_last",
+                "corner_x_prev", "cell_dt", "cell_elapsed", "corner_impulse"),
+}
+SCRATCH_ARRAYS = {
+    Particles: ("bmat", "self_grad", "vol_next", "sound", "av_switch", "acc", "edot", "av_acc", "meff", "nbr", "count",
+                "shepard", "art_r", "art_acc", "art_edot", "shift_dx"),
+    MeshCells: (),
+}
 
 
 def state_arrays(obj) -> dict:
-    """name -> wp.array of every array of a Particles or MeshCells: model, state and work arrays alike
-    (work arrays such as B or the neighbour lists are recomputed each step, but saving them too makes a
-    restart exact by construction). The material structs are left out: they come from the scene."""
-    return {f.name: getattr(obj, f.name) for f in dataclasses_fields(obj)  # batches take no checkpoints
-            if f.name not in ("materials", "scene") and isinstance(getattr(obj, f.name), wp.array)}
+    """name -> wp.array of the model and state arrays of a Particles or MeshCells (not the scratch ones, nor
+    the material structs: they come from the scene)."""
+    kind = type(obj)
+    return {name: getattr(obj, name) for name in MODEL_ARRAYS[kind] + STATE_ARRAYS[kind]
+            if isinstance(getattr(obj, name), wp.array)}
