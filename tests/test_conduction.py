@@ -241,10 +241,11 @@ def test_no_conduction_stage_without_conduction(monkeypatch, device):
 def test_fixed_boundary_refusals():
     with pytest.raises(SceneError, match="region"):  # holds no particle
         Solver(scene("sph", extra=FIXED_END.replace("origin = [-1.0, -1.0]", "origin = [-1.0, 5.0]")), "cpu")
-    with pytest.raises(NotImplementedError, match="velocity"):
-        Solver(scene("sph", extra=FIXED_END + "velocity = [0.0, 0.0]\n"), "cpu")
-    with pytest.raises(ValueError, match="conduction"):
-        Solver(scene("sph", k=0.0, extra=FIXED_END), "cpu")
+    # refused on load, before any kernel is built
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] .*key "velocity": .*not available yet'):
+        scene("sph", extra=FIXED_END + "velocity = [0.0, 0.0]\n")
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] .*key "temperature": .*needs heat conduction'):
+        scene("sph", k=0.0, extra=FIXED_END)
     with pytest.raises(SceneError, match="conduction_substeps"):
         scene("sph", substeps=0)
 
@@ -343,8 +344,8 @@ def test_initial_temperature_regions(method, device):
                                                               "origin = [5.5e-6, -1.0], size = [1.0, 2.0]"))
     x, temp, _ = elements(Solver(held, device))
     assert np.array_equal(temp.numpy(), np.where(x[:, 0] >= 5.5e-6, TS, want))
-    with pytest.raises(ValueError, match="temperature field"):
-        Solver(scene(method, thermal="false", extra=INITIAL), device)
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "temperature": .*temperature field'):
+        scene(method, thermal="false", extra=INITIAL)
     with pytest.raises(SceneError, match=r'\[\[initial\]\] "core": key "body"'):
         scene(method, extra=INITIAL.replace('body = "b"\nregion = { type = "rect',
                                             'body = "x"\nregion = { type = "rect'))

@@ -167,10 +167,10 @@ def test_set_inline_table_named_boundary_and_creation():
         parse(d)
     s = parse(d, ["scene.precision=float32",                                   # created
                   "material.steel_taylor.strength={type='elastic'}",           # inline table
-                  "boundary.wall.friction=0.2",
+                  "boundary.wall.point=[1e-4,0]",
                   "scene.end_time=1e-5", "scene.end_time=2e-5"])               # last wins
     assert s.scene.precision == "float32" and s.materials[0].strength.type == "elastic"
-    assert s.boundaries[0].friction == 0.2 and s.boundaries[0].name == "wall"
+    assert s.boundaries[0].point == (1e-4, 0.0) and s.boundaries[0].name == "wall"
     assert s.scene.end_time == 2e-5
     assert parse(base()) == parse(base(), [])  # input dict untouched by a parse with overrides
     d = base()
@@ -419,14 +419,68 @@ def test_shapes_and_geometry(tmp_path):
         'shape = { type = "mesh", file = "part.msh" }').replace("spacing = 0.3175e-3", ""))
     b = load_scene(scene).bodies[0]
     assert Path(b.shape.file) == tmp_path / "part.msh" and b.spacing == 0.0
-    # symmetry plane and fixed boundary in plane strain
+    # a fixed boundary in plane strain (a held temperature: heat conduction on)
     d = plain_bar(type="rectangle", origin=[0, 0], size=[1e-2, 1e-2])
-    d["boundary"] = [{"type": "symmetry", "point": [0, 0], "normal": [0, -3]},
+    d["physics"]["thermal"] = True
+    d["boundary"] = [{"type": "rigid_wall", "point": [0, 0], "normal": [0, -3]},
                      {"type": "fixed", "name": "clamp", "body": "bar", "temperature": 600,
                       "region": {"type": "rectangle", "origin": [0, 0], "size": [1e-3, 1e-2]}}]
-    sym, fixed = parse(d).boundaries
-    assert sym.normal == (0.0, -1.0) and fixed.region.size == (1e-3, 1e-2) and fixed.velocity is None
+    wall, fixed = parse(d).boundaries
+    assert wall.normal == (0.0, -1.0) and fixed.region.size == (1e-3, 1e-2) and fixed.velocity is None
     assert fixed.temperature == 600.0
+
+
+FIXED = {"type": "fixed", "body": "bar", "temperature": 600.0,
+         "region": {"type": "rectangle", "origin": [0.0, 0.0], "size": [1e-3, 1e-2]}}
+INITIAL = {"body": "bar", "temperature": 600.0, "region": {"type": "disk", "center": [0.0, 0.0], "radius": 1e-3}}
+JC = {"type": "johnson_cook", "A": 1e8, "B": 1e8, "n": 0.3, "C": 0.01, "m": 1.0, "T_melt": 1800.0}
+
+
+def _with(overrides=(), boundary=None, initial=None, strength=None):
+    d = base()
+    if boundary is not None:
+        d["boundary"].append(boundary)
+    if initial is not None:
+        d["initial"] = [initial]
+    if strength is not None:
+        d["material"][0]["strength"] = strength
+    return d, list(overrides)
+
+
+# What the solver cannot build yet (or without heat conduction) is refused on load, naming the entry and key.
+NOT_BUILDABLE = [
+    (_with(['scene.geometry="plane_strain"', 'boundary.0={type="symmetry", point=[0, 0], normal=[1, 0]}']),
+     '[[boundary]] #0: key "type": expected "rigid_wall" or "fixed" ("symmetry" boundaries are not available yet), '
+     'got "symmetry"'),
+    (_with(["boundary.0.friction=0.1"]), '[[boundary]] #0: key "friction": expected 0 (wall friction is not available'),
+    (_with(["boundary.0.temperature=300"]), '[[boundary]] #0: key "temperature": no temperature on a rigid_wall'),
+    (_with(['scene.time_stepping="local"']), '[scene]: key "time_stepping": expected "global" with SPH bodies'),
+    (_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"', "physics.thermal=true"]),
+     '[scene]: key "time_stepping": expected "global" with heat conduction'),
+    (_with(["physics.thermal=true"], boundary={**FIXED, "velocity": [0.0, 0.0]}),
+     '[[boundary]] #1: key "velocity": no velocity on a "fixed" boundary'),
+    (_with(boundary=FIXED), '[[boundary]] #1: key "temperature": a held temperature needs heat conduction'),
+    (_with(["physics.thermal=true", "material.steel_taylor.thermal.conductivity=0"], boundary=FIXED),
+     '[[boundary]] #1: key "temperature": a held temperature needs heat conduction'),
+    (_with(initial=INITIAL), '[[initial]] #0: key "temperature": [[initial]] temperatures need a temperature field'),
+]
+
+
+@pytest.mark.parametrize("case, fragment", NOT_BUILDABLE)
+def test_what_the_solver_cannot_build_is_refused_on_load(case, fragment):
+    d, overrides = case
+    assert fragment in error(copy.deepcopy(d), overrides)
+
+
+def test_buildable_neighbours_of_the_refusals_load():
+    """The refusals above are specific: the nearest scenes that the solver does build load."""
+    parse(*_with(["scene.geometry=\"plane_strain\"", "boundary.0.friction=0"]))
+    parse(*_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"']))
+    parse(*_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"', "physics.thermal=true",
+                  "material.steel_taylor.thermal.conductivity=0"]))
+    assert parse(*_with(["physics.thermal=true"], boundary=FIXED)).boundaries[1].temperature == 600.0
+    assert parse(*_with(["physics.thermal=true"], initial=INITIAL)).initial[0].temperature == 600.0
+    assert parse(*_with(initial=INITIAL, strength=JC)).initial[0].temperature == 600.0  # T-dependent yield
 
 
 def test_broken_toml():
@@ -457,7 +511,6 @@ name = "rich"
 geometry = "plane_strain"
 end_time = 1e-6
 precision = "float32"
-time_stepping = "local"
 [physics]
 thermal = true
 contact = true
@@ -493,28 +546,22 @@ type = "fixed"
 name = "base"
 body = "plate"
 region = { type = "rectangle", origin = [-4e-6, 0.0], size = [8e-6, 0.2e-6] }
-velocity = [0.0, 0.0]
 temperature = 293.0
-[[boundary]]
-type = "symmetry"
-point = [0.0, 0.0]
-normal = [-1.0, 0.0]
 [[boundary]]
 type = "rigid_wall"
 point = [0.0, -1e-6]
 normal = [0.0, 1.0]
-friction = 0.1
-temperature = 293.0
+friction = 0.0
 """
 
 
 def test_rich_scene():
     s = parse_scene_text(RICH_SCENE, "rich.toml")
-    assert s.physics.contact == "on" and s.scene.time_stepping == "local"
+    assert s.physics.contact == "on" and s.scene.time_stepping == "global"
     assert s.material("copper_ofhc").strength.type == "johnson_cook"
     assert s.material("melt").strength.yield_table == (1e9, 1e8, 0.0)
     assert s.material("melt").thermal.taylor_quinney == 0.9
-    assert [b.type for b in s.boundaries] == ["fixed", "symmetry", "rigid_wall"]
+    assert [b.type for b in s.boundaries] == ["fixed", "rigid_wall"]
     assert s.body("plate").mesh == "polygon" and len(s.body("plate").shape.vertices) == 4
     assert s.output.dir == "out/rich"
 

@@ -7,57 +7,12 @@ the key and what was expected, e.g.::
 
     scene.toml: [[body]] "bar": key "spacing": expected a positive number (m), got -0.1
 
-Documented defaults (echoed into summary.json through :func:`scene_to_dict`):
-
-- ``[scene]``: ``device = "auto"``, ``cfl = 0.3``, ``time_stepping = "global"``.
-  ``name``, ``geometry``, ``end_time`` and ``precision`` are required.
-- ``[physics]``: ``strength = true``, ``thermal = false``, ``contact = "auto"``
-  (``true``/``false`` mean ``"on"``/``"off"``).
-- ``[output]``: ``dir = "out/<scene name>"``, ``every = 0`` (no frames),
-  ``fields = ["velocity", "pressure", "plastic_strain"]``, ``format = "vtkhdf"``,
-  ``history_every = 0`` which resolves to ``end_time / 200``, ``checkpoint_every = 0`` (s of simulated time
-  between checkpoints, 0 = none; taken at the first history / frame stop at or after each multiple, and at
-  the end; see warp_impact/checkpoint.py).
-- ``[numerics]``: ``artificial_viscosity = {linear = 0.5, quadratic = 1.0}`` (SPH, pairwise),
-  ``mesh_viscosity = {linear = 0.2, quadratic = 2.0}`` (Wilkins bulk q), ``hourglass = 0.1``, ``hourglass_stiffness = 0.05``,
-  ``subzonal_pressure = 0.1`` (Wilkins),
-  ``smoothing_length = 1.3`` (SPH h / spacing), ``singular_guard = 1e-2``,
-  ``conduction_substeps = 8`` (most heat-conduction substeps per mechanical step; the step is kept
-  below that many explicit conduction limits; 1 = no sub-cycling), ``artificial_stress = 0`` (SPH:
-  the coefficient epsilon of the Monaghan / Gray-Monaghan-Swift artificial stress against the tensile
-  instability, 0..1; 0 = off, no array and no work; Gray et al. 2001 used 0.3; kernels/sph.py),
-  ``particle_shift = 0`` (SPH: the coefficient of the pairwise particle shift against particle pairing,
-  0..4; 0 = off, no array and no launch; kernels/sph.py).
-- ``[[body]]``: ``velocity = [0, 0]``, ``temperature = 293`` K, ``mesh = "quad"``
-  (used by Wilkins bodies only). ``spacing`` may be left out for ``mesh`` shapes.
-- ``[[material]]``: ``thermal`` absent is allowed unless ``physics.thermal``;
-  ``library = "NAME"`` takes an entry of ``warp_impact/data/materials.toml`` as
-  the defaults (nested tables of the same ``type`` are merged key by key, a
-  different ``type`` replaces the library's table).
-- ``[[material]]`` mixtures: ``mixture = {components = [names], volume_fractions = [..] | mass_fractions
-  = [..], rule = "equilibrium" | "additive_hugoniot"}`` (all required but one kind of fractions); then only
-  ``name`` and ``source`` may be given beside it. Components: 1-4 distinct names of non-mixture
-  materials; fractions positive, one per component, summing to 1 within 1e-9 (not normalised).
-  ``equilibrium`` needs the components' ``thermal`` (specific heats), ``additive_hugoniot`` their
-  ``mie_gruneisen`` EOS. Density, moduli, EOS, strength and thermal are derived
-  (warp_impact/mixture.py); a one-component mixture is a copy of its component.
-- Sizes: a body of more than 1e9 particles or cells (area / spacing^2), or more than 1e6 frames or history
-  rows (end_time / every), is refused as a mistake.
-- thermal: ``conductivity = 0``, ``taylor_quinney = 0.9``; Johnson-Cook:
-  ``T_ref = 293`` K, ``eps_rate_ref = 1`` 1/s; walls: ``friction = 0``, adiabatic.
-- ``[[boundary]] type = "fixed"``: ``body``, ``region`` (rectangle / disk / polygon) and
-  ``velocity`` and/or ``temperature``; the elements of the body inside the region (particles,
-  cell centroids) are held at ``temperature`` (needs ``physics.thermal`` and a conductivity > 0;
-  ``velocity`` is not applied yet and is refused by the solver). Free surfaces are adiabatic.
-- ``[[contact]]``: ``friction = 0``, ``corner = "study"``, ``master = ""`` (the default rule),
-  ``sph_mass = "carried"``, ``sph_surface = "smooth"``, ``normal = "kinematic"``, ``heat`` unset: ``"perfect"`` when ``physics.thermal`` and both bodies'
-  materials conduct (``thermal.conductivity > 0``), else ``"none"``; an explicit ``"perfect"`` without
-  that is refused.
-- ``[[initial]]`` (optional, any number): ``body``, ``region`` (rectangle / disk / polygon),
-  ``temperature`` (K), ``name = ""``: the body's elements inside the region (particles, cell
-  centroids) start at that temperature instead of the body's; later entries win, a "fixed"
-  boundary's temperature wins over both. Needs a temperature field (``physics.thermal`` or a
-  temperature-dependent strength; refused by the solver otherwise).
+Every key's type, unit, default, bounds and a one-line doc are stated once, in the schema tables below
+(``_F(check, default, attr, doc)``); the validator, the dataclass defaults, the defaults echoed into
+summary.json (:func:`scene_to_dict`) and the scene reference docs/scene.md (written by
+``python tools/scene_reference.py > docs/scene.md``; tests/test_schema.py checks it is current) all come
+from them. Rules between keys (what a run cannot do yet, what needs heat conduction, size limits) are
+checked in :func:`parse_scene_dict`, so that a scene that loads is one the solver builds.
 
 Resolved on load: wall / symmetry normals are normalised, polygon vertices are
 put in counter-clockwise order, mesh file paths are made relative to the scene
@@ -68,9 +23,9 @@ Overrides (``--set key.path=value``): the value is read as a TOML value
 (``-402``, ``[-402,0]``, ``"float32"``, ``true``, ``{type="elastic"}``), else
 taken as a bare string. The path starts with a table (``scene``, ``physics``,
 ``output``, ``numerics``) or an array of tables (``body``, ``material``,
-``boundary``, ``initial``) followed by the entry's ``name`` (or its index, 0-based), then
+``boundary``, ``contact``, ``initial``) followed by the entry's ``name`` (or its index, 0-based), then
 keys, nested tables included: ``material.steel_taylor.strength.yield_stress=1e9``.
-A table value may replace a whole table or entry (``boundary.0={type="symmetry", ...}``).
+A table value may replace a whole table or entry (``boundary.0={type="rigid_wall", ...}``).
 An override may add a key the file lacks; everything is validated after the overrides.
 
 Sweep files (``warp-impact sweep``, warp_impact/sweep.py) vary a base scene with these same
@@ -121,193 +76,8 @@ def _one_line(s: str) -> str:
                   lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 256 else f"\\u{ord(m.group()):04x}", s)
 
 
-# --------------------------------------------------------------------------- the typed scene
-
-@dataclass(frozen=True)
-class SceneSettings:
-    name: str
-    geometry: str          # "plane_strain" | "axisymmetric" (x = axial, y = radius)
-    end_time: float        # s
-    precision: str         # "float32" | "float64"
-    device: str            # "auto" | "cpu" | "cuda" | "cuda:N"
-    cfl: float = 0.3       # 0 < cfl <= 1
-    time_stepping: str = "global"   # "global" | "local" (local: Wilkins bodies only)
-
-
-@dataclass(frozen=True)
-class Physics:
-    strength: bool = True
-    thermal: bool = False
-    contact: str = "auto"  # "auto" | "on" | "off"
-
-
 OUTPUT_FIELDS = ("velocity", "pressure", "plastic_strain", "temperature", "density", "stress",
                  "effective_mass", "internal_energy", "body", "material", "neighbours")
-
-
-@dataclass(frozen=True)
-class Output:
-    dir: str
-    every: float = 0.0                 # s between frames, 0 = no frames
-    fields: tuple[str, ...] = ("velocity", "pressure", "plastic_strain")
-    format: str = "vtkhdf"             # "vtkhdf" | "pvd"
-    history_every: float = 0.0         # s between history.csv rows (0 in the file -> end_time / 200)
-    checkpoint_every: float = 0.0      # s between checkpoint.h5 writes (0 = none)
-
-
-@dataclass(frozen=True)
-class Numerics:
-    artificial_viscosity_linear: float = 0.5
-    artificial_viscosity_quadratic: float = 1.0
-    smoothing_length: float = 1.3      # SPH h / spacing, 1..3
-    singular_guard: float = 1e-2       # SPH moment matrix: eigenvalue floor / lambda_max, (0, 1)
-    mesh_viscosity_linear: float = 0.2     # Wilkins bulk q: rho (Cq^2 A div^2 - Cl c sqrt(A) div)
-    mesh_viscosity_quadratic: float = 2.0
-    hourglass: float = 0.1             # Wilkins anti-hourglass coefficient (0: off)
-    hourglass_stiffness: float = 0.05  # Wilkins hourglass stiffness, a fraction of G (0: off)
-    subzonal_pressure: float = 0.1     # Wilkins sub-zonal pressure coefficient (Caramana & Shashkov 1998; 0: off)
-    conduction_substeps: float = 8.0   # most heat-conduction substeps per mechanical step (1: no sub-cycling)
-    artificial_stress: float = 0.0     # SPH artificial stress epsilon (Gray, Monaghan & Swift 2001), 0..1 (0: off)
-    particle_shift: float = 0.0        # SPH particle shift coefficient (after Xu, Stansby & Laurence 2009), 0..4 (0: off)
-
-
-@dataclass(frozen=True)
-class EOS:
-    type: str                          # "mie_gruneisen" | "linear"
-    c0: float = 0.0                    # m/s
-    s: float = 0.0
-    gamma0: float = 0.0
-    bulk_modulus: float = 0.0          # Pa
-
-
-@dataclass(frozen=True)
-class Strength:
-    type: str    # "elastic" | "perfectly_plastic" | "linear_hardening" | "johnson_cook" | "tabulated_temperature"
-    yield_stress: float = 0.0          # Pa
-    hardening_modulus: float = 0.0     # Pa
-    A: float = 0.0                     # Pa
-    B: float = 0.0                     # Pa
-    n: float = 0.0
-    C: float = 0.0
-    m: float = 0.0
-    T_ref: float = 293.0               # K
-    T_melt: float = 0.0                # K
-    eps_rate_ref: float = 1.0          # 1/s
-    T: tuple[float, ...] = ()          # K, strictly increasing (tabulated_temperature)
-    yield_table: tuple[float, ...] = ()  # Pa at T (the TOML key "yield_stress" of a tabulated strength)
-
-
-@dataclass(frozen=True)
-class ThermalProps:
-    specific_heat: float               # J/(kg K)
-    conductivity: float = 0.0          # W/(m K)
-    taylor_quinney: float = 0.9        # fraction of plastic work to heat, 0..1
-
-
-@dataclass(frozen=True)
-class Mixture:
-    """A fully dense mixture of other materials (warp_impact/mixture.py: the mixing rules)."""
-    components: tuple[str, ...]        # names of [[material]] entries that are not mixtures
-    rule: str                          # "equilibrium" | "additive_hugoniot"
-    volume_fractions: tuple[float, ...]  # at the reference state (resolved from mass fractions if given so)
-    mass_fractions: tuple[float, ...]
-    given: str = "volume"              # which fractions the scene gave: "volume" | "mass"
-
-
-@dataclass(frozen=True)
-class Material:
-    name: str
-    density: float                     # kg/m^3
-    shear_modulus: float               # Pa
-    eos: EOS
-    strength: Strength
-    thermal: ThermalProps | None
-    source: str = ""                   # free-text citation
-    library: str = ""                  # library entry it was built on, "" if none
-    mixture: Mixture | None = None     # a mixture: density, moduli, eos, strength, thermal derived from it
-
-
-@dataclass(frozen=True)
-class Shape:
-    type: str                          # "rectangle" | "disk" | "polygon" | "mesh"
-    origin: tuple[float, float] = (0.0, 0.0)
-    size: tuple[float, float] = (0.0, 0.0)
-    center: tuple[float, float] = (0.0, 0.0)
-    radius: float = 0.0
-    vertices: tuple[tuple[float, float], ...] = ()   # counter-clockwise
-    file: str = ""                     # mesh file, resolved against the scene file's folder
-
-
-@dataclass(frozen=True)
-class Body:
-    name: str
-    material: str
-    method: str                        # "sph" | "wilkins"
-    shape: Shape
-    spacing: float                     # m; 0.0 for a mesh shape given without spacing
-    velocity: tuple[float, float] = (0.0, 0.0)
-    temperature: float = 293.0         # K
-    mesh: str = "quad"                 # Wilkins: "quad" | "triangle" | "polygon"
-
-
-@dataclass(frozen=True)
-class Boundary:
-    type: str                          # "rigid_wall" | "fixed" | "symmetry"
-    point: tuple[float, float] = (0.0, 0.0)
-    normal: tuple[float, float] = (1.0, 0.0)   # unit
-    friction: float = 0.0
-    temperature: float | None = None
-    body: str = ""
-    region: Shape | None = None
-    velocity: tuple[float, float] | None = None
-    name: str = ""
-
-
-@dataclass(frozen=True)
-class InitialTemperature:
-    body: str
-    region: Shape                      # rectangle | disk | polygon
-    temperature: float                 # K, the initial temperature of the body's elements inside the region
-    name: str = ""
-
-
-@dataclass(frozen=True)
-class Contact:
-    bodies: tuple[str, str]            # the pair (two body names)
-    friction: float = 0.0              # Coulomb coefficient
-    corner: str = "study"              # "study" (corrected corners) | "johnson" (the original treatment)
-    master: str = ""                   # "" = the default rule (see warp_impact/contact.py); else one of bodies
-    sph_mass: str = "carried"          # inertia of SPH points in contact: "carried" (rho V) | "effective" (eq. 1.30)
-    sph_surface: str = "smooth"        # an SPH master's surface: "smooth" (tangent planes) | "disks" (union of disks)
-    heat: str = ""                     # "perfect" | "none" (adiabatic) | "" = perfect when both conduct (heat_on)
-    name: str = ""
-    normal: str = "kinematic"          # normal response: "kinematic" (Johnson's correction) | "penalty" (SPH-SPH only)
-
-
-@dataclass(frozen=True)
-class Scene:
-    source: str                        # scene file path, or "<default scene>"
-    scene: SceneSettings
-    physics: Physics
-    output: Output
-    numerics: Numerics
-    materials: tuple[Material, ...]
-    bodies: tuple[Body, ...]
-    boundaries: tuple[Boundary, ...]
-    contacts: tuple[Contact, ...] = ()
-    initial: tuple[InitialTemperature, ...] = ()
-
-    def material(self, name: str) -> Material:
-        for m in self.materials:
-            if m.name == name:
-                return m
-        raise KeyError(f"no material {name!r}; known: {', '.join(m.name for m in self.materials)}")
-
-    def body(self, name: str) -> Body:
-        for b in self.bodies:
-            if b.name == name:
-                return b
-        raise KeyError(f"no body {name!r}; known: {', '.join(b.name for b in self.bodies)}")
 
 
 # --------------------------------------------------------------------------- checks
@@ -358,10 +128,15 @@ class _Bad(Exception):
 
 
 class _Check:
-    """A value check: ``check(v)`` returns the converted value or raises _Bad; ``desc`` says what it wants."""
+    """A value check: ``check(v)`` returns the converted value or raises _Bad; ``desc`` says what it wants.
 
-    def __init__(self, desc: str, fn: Callable[[Any], Any]):
-        self.desc, self.fn = desc, fn
+    ``unit`` is the value's unit ("" if none); a nested table keeps its ``schema``, a typed table its
+    ``variants`` and ``common`` keys (the scene reference, docs/scene.md, walks them)."""
+
+    def __init__(self, desc: str, fn: Callable[[Any], Any], unit: str = "", schema: Mapping | None = None,
+                 variants: Mapping | None = None, common: Mapping | None = None):
+        self.desc, self.fn, self.unit = desc, fn, unit
+        self.schema, self.variants, self.common = schema, variants, common
 
     def __call__(self, v: Any) -> Any:
         return self.fn(v)
@@ -369,10 +144,18 @@ class _Check:
 
 @dataclass(frozen=True)
 class _F:
-    """Schema entry: how to check a key, its default (_REQ = required) and the attribute it fills."""
+    """Schema entry: how to check a key, its default (_REQ = required), the attribute it fills, and its one-line
+    ``doc`` for the scene reference (docs/scene.md); ``shown`` is the default as the reference prints it where
+    the stored one needs words (None: resolved later). The unit is the check's."""
     check: _Check
     default: Any = _REQ
     attr: str | None = None
+    doc: str = ""
+    shown: str | None = None
+
+    @property
+    def unit(self) -> str:
+        return self.check.unit
 
 
 def _float(v: Any) -> float | None:
@@ -390,31 +173,32 @@ def _u(unit: str) -> str:
     return f" ({unit})" if unit else ""
 
 
-def _number(desc: str, ok: Callable[[float], bool] = lambda v: True) -> _Check:
+def _number(desc: str, ok: Callable[[float], bool] = lambda v: True, unit: str = "") -> _Check:
     def fn(v):
         f = _float(v)
         if f is None or not ok(f):
             raise _Bad(desc, v)
         return f
-    return _Check(desc, fn)
+    return _Check(desc, fn, unit)
 
 
 def _pos(unit: str = "") -> _Check:
-    return _number("a positive number" + _u(unit), lambda v: v > 0)
+    return _number("a positive number" + _u(unit), lambda v: v > 0, unit)
 
 
 def _nonneg(unit: str = "") -> _Check:
-    return _number("a non-negative number" + _u(unit), lambda v: v >= 0)
+    return _number("a non-negative number" + _u(unit), lambda v: v >= 0, unit)
 
 
-def _vec2(desc: str = "a point [x, y] (m)", ok: Callable[[float, float], bool] = lambda x, y: True) -> _Check:
+def _vec2(desc: str = "a point [x, y] (m)", ok: Callable[[float, float], bool] = lambda x, y: True,
+          unit: str = "m") -> _Check:
     def fn(v):
         if isinstance(v, (list, tuple)) and len(v) == 2:
             x, y = _float(v[0]), _float(v[1])
             if x is not None and y is not None and ok(x, y):
                 return (x, y)
         raise _Bad(desc, v)
-    return _Check(desc, fn)
+    return _Check(desc, fn, unit)
 
 
 def _enum(*choices: str) -> _Check:
@@ -443,7 +227,8 @@ def _boolean() -> _Check:
     return _Check("true or false", fn)
 
 
-def _num_list(desc: str, ok: Callable[[float], bool], min_len: int, increasing: bool = False) -> _Check:
+def _num_list(desc: str, ok: Callable[[float], bool], min_len: int, increasing: bool = False,
+              unit: str = "") -> _Check:
     def fn(v):
         if isinstance(v, (list, tuple)) and len(v) >= min_len:
             xs = tuple(_float(x) for x in v)
@@ -451,7 +236,7 @@ def _num_list(desc: str, ok: Callable[[float], bool], min_len: int, increasing: 
                     (not increasing or all(a < b for a, b in zip(xs, xs[1:]))):
                 return xs
         raise _Bad(desc, v)
-    return _Check(desc, fn)
+    return _Check(desc, fn, unit)
 
 
 def _allowed(key: Any, names: Sequence[str]) -> str:
@@ -484,12 +269,12 @@ def _fields(raw: Any, schema: Mapping[str, _F], what: str = "a table") -> dict[s
 def _table(schema: Mapping[str, _F], build: Callable[[dict], Any]) -> _Check:
     """A nested (inline) table with a fixed schema."""
     desc = "a table {" + ", ".join(f"{k} = .." for k in schema) + "}"
-    return _Check(desc, lambda v: build(_fields(v, schema, desc)))
+    return _Check(desc, lambda v: build(_fields(v, schema, desc)), schema=schema)
 
 
-def _variant(variants: Mapping[str, tuple[Mapping[str, _F], Callable[[dict], Any]]],
+def _variant(variants: Mapping[str, tuple[Mapping[str, _F], Callable[[dict], Any], str]],
              common: Mapping[str, _F] | None = None) -> _Check:
-    """A table whose `type` picks the schema: {type: (schema, build(values) -> object)}."""
+    """A table whose `type` picks the schema: {type: (schema, build(values) -> object, one-line doc)}."""
     type_check = _enum(*variants)
     desc = f"a table {{type = .., ...}} with type {type_check.desc}"
 
@@ -499,11 +284,11 @@ def _variant(variants: Mapping[str, tuple[Mapping[str, _F], Callable[[dict], Any
         if "type" not in v:
             raise _Bad(type_check.desc, kind="missing", path=("type",))
         try:
-            schema, build = variants[type_check(v["type"])]
+            schema, build, _ = variants[type_check(v["type"])]
         except _Bad as e:
             raise e.under("type") from None
         return build(_fields(v, {"type": _F(type_check), **(common or {}), **schema}))
-    return _Check(desc, fn)
+    return _Check(desc, fn, variants=variants, common=common or {})
 
 
 # --------------------------------------------------------------------------- geometry helpers
@@ -591,41 +376,67 @@ def _build_tabulated(d: dict) -> Strength:
 
 
 _EOS = _variant({
-    "mie_gruneisen": ({"c0": _F(_pos("m/s")), "s": _F(_pos()), "gamma0": _F(_nonneg())}, lambda d: EOS(**d)),
-    "linear": ({"bulk_modulus": _F(_pos("Pa"))}, lambda d: EOS(**d)),
+    "mie_gruneisen": ({
+        "c0": _F(_pos("m/s"), doc="bulk sound speed: the intercept of the linear Hugoniot Us = c0 + s up"),
+        "s": _F(_pos(), doc="slope of the linear Hugoniot Us = c0 + s up"),
+        "gamma0": _F(_nonneg(), doc="Grüneisen coefficient: P = P_H(rho) + gamma0 rho0 e (e specific internal "
+                                    "energy, counted from the initial state)"),
+    }, lambda d: EOS(**d), "Mie-Grüneisen about the linear Us-up Hugoniot (the Hugoniot in compression, "
+                           "K mu in tension, K = rho0 c0^2)"),
+    "linear": ({"bulk_modulus": _F(_pos("Pa"), doc="K in P = K (rho / rho0 - 1)")}, lambda d: EOS(**d),
+               "P = K (rho / rho0 - 1), independent of the energy"),
 })
 
 _STRENGTH = _variant({
-    "elastic": ({}, lambda d: Strength(**d)),
-    "perfectly_plastic": ({"yield_stress": _F(_nonneg("Pa"))}, lambda d: Strength(**d)),
-    "linear_hardening": ({"yield_stress": _F(_nonneg("Pa")), "hardening_modulus": _F(_nonneg("Pa"))},
-                         lambda d: Strength(**d)),
+    "elastic": ({}, lambda d: Strength(**d), "no yield: the hypo-elastic deviator (Jaumann rate) alone"),
+    "perfectly_plastic": ({"yield_stress": _F(_nonneg("Pa"), doc="von Mises flow stress Y")},
+                          lambda d: Strength(**d), "von Mises plasticity at a constant flow stress, radial return"),
+    "linear_hardening": ({"yield_stress": _F(_nonneg("Pa"), doc="initial flow stress Y0"),
+                          "hardening_modulus": _F(_nonneg("Pa"), doc="H in Y = Y0 + H eps_p (eps_p the "
+                                                                     "equivalent plastic strain)")},
+                         lambda d: Strength(**d), "Y = Y0 + H eps_p, returned exactly"),
     "johnson_cook": ({
-        "A": _F(_pos("Pa")), "B": _F(_nonneg("Pa")), "n": _F(_nonneg()), "C": _F(_nonneg()),
-        "m": _F(_pos()), "T_ref": _F(_pos("K"), 293.0), "T_melt": _F(_pos("K")),
-        "eps_rate_ref": _F(_pos("1/s"), 1.0)}, _build_jc),
+        "A": _F(_pos("Pa"), doc="A in Y = (A + B eps_p^n) (1 + C ln max(rate / eps_rate_ref, 1)) (1 - T*^m)"),
+        "B": _F(_nonneg("Pa"), doc="strain hardening coefficient B"),
+        "n": _F(_nonneg(), doc="strain hardening exponent n"),
+        "C": _F(_nonneg(), doc="strain rate coefficient C"),
+        "m": _F(_pos(), doc="thermal softening exponent m; T* = (T - T_ref) / (T_melt - T_ref), clamped to [0, 1]"),
+        "T_ref": _F(_pos("K"), 293.0, doc="reference temperature: no softening at or below it"),
+        "T_melt": _F(_pos("K"), doc="melting temperature (above T_ref): no strength at or above it"),
+        "eps_rate_ref": _F(_pos("1/s"), 1.0, doc="reference plastic strain rate; slower rates count as it"),
+    }, _build_jc, "Johnson-Cook flow stress of plastic strain, rate and temperature (without [physics] thermal "
+                  "the temperature stays at its initial field)"),
     "tabulated_temperature": ({
         "T": _F(_num_list("a strictly increasing list of at least 2 positive temperatures (K)",
-                          lambda x: x > 0, 2, increasing=True)),
+                          lambda x: x > 0, 2, increasing=True, unit="K"),
+                doc="the table's temperatures"),
         "yield_stress": _F(_num_list("a list of non-negative yield stresses (Pa), one for each entry of T",
-                                     lambda x: x >= 0, 2), attr="yield_table")}, _build_tabulated),
+                                     lambda x: x >= 0, 2, unit="Pa"), attr="yield_table",
+                           doc="the flow stress at each T: piecewise linear between, constant beyond the ends"),
+    }, _build_tabulated, "a flow stress of temperature alone, Y(T) from a table; no strain or rate hardening"),
 })
 
 _THERMAL = _table({
-    "specific_heat": _F(_pos("J/(kg K)")),
-    "conductivity": _F(_nonneg("W/(m K)"), 0.0),
-    "taylor_quinney": _F(_number("a number in [0, 1]", lambda v: 0 <= v <= 1), 0.9),
+    "specific_heat": _F(_pos("J/(kg K)"), doc="specific heat c (e = c (T - T0) sets the temperature)"),
+    "conductivity": _F(_nonneg("W/(m K)"), 0.0,
+                       doc="thermal conductivity k; 0: no conduction (with [physics] thermal, > 0 conducts "
+                           "within the body and across [[contact]])"),
+    "taylor_quinney": _F(_number("a number in [0, 1]", lambda v: 0 <= v <= 1), 0.9,
+                         doc="Taylor-Quinney coefficient: the fraction of the plastic work that heats"),
 }, lambda d: ThermalProps(**d))
 
 _MATERIAL = {
-    "name": _F(_text()),
-    "library": _F(_text(), ""),
-    "source": _F(_text("a string", empty_ok=True), ""),
-    "density": _F(_pos("kg/m^3")),
-    "shear_modulus": _F(_nonneg("Pa")),
-    "eos": _F(_EOS),
-    "strength": _F(_STRENGTH),
-    "thermal": _F(_THERMAL, None),
+    "name": _F(_text(), doc="the name bodies and mixtures refer to (unique)", shown="required (or the library name)"),
+    "library": _F(_text(), "", doc="an entry of warp_impact/data/materials.toml as the defaults: the scene's keys "
+                                   "win, nested tables of the same type merge key by key, another type replaces",
+                  shown="none"),
+    "source": _F(_text("a string", empty_ok=True), "", doc="free-text citation of the constants (echoed)"),
+    "density": _F(_pos("kg/m^3"), doc="reference density rho0"),
+    "shear_modulus": _F(_nonneg("Pa"), doc="elastic shear modulus G; a yield stress must be below it"),
+    "eos": _F(_EOS, doc="equation of state: pressure of density and specific internal energy"),
+    "strength": _F(_STRENGTH, doc="deviatoric response: flow stress model (ignored with [physics] strength = false)"),
+    "thermal": _F(_THERMAL, None, doc="thermal properties; required for every body's material when [physics] "
+                                      "thermal = true", shown="none"),
 }
 
 def _names_check() -> _Check:
@@ -657,16 +468,26 @@ def _build_mixture(d: dict) -> dict:
 
 
 _MIXTURE = _table({
-    "components": _F(_names_check()),
-    "volume_fractions": _F(_num_list("a list of positive fractions", lambda x: x > 0, 1), None),
-    "mass_fractions": _F(_num_list("a list of positive fractions", lambda x: x > 0, 1), None),
-    "rule": _F(_enum(*_mx.RULES)),
+    "components": _F(_names_check(), doc="the [[material]] entries mixed (not mixtures themselves); a "
+                                         "one-component mixture is a copy of its component"),
+    "volume_fractions": _F(_num_list("a list of positive fractions", lambda x: x > 0, 1), None,
+                           doc="volume fractions at the reference state, one per component, summing to 1 "
+                               "within 1e-9 (not normalised); exactly one of these or mass_fractions",
+                           shown="required (or mass_fractions)"),
+    "mass_fractions": _F(_num_list("a list of positive fractions", lambda x: x > 0, 1), None,
+                         doc="mass fractions instead of volume_fractions, the same rules",
+                         shown="required (or volume_fractions)"),
+    "rule": _F(_enum(*_mx.RULES), doc='"equilibrium": one pressure and temperature per element (needs the '
+                                      'components\' thermal); "additive_hugoniot": additive-volume Hugoniot '
+                                      "(needs mie_gruneisen components)"),
 }, _build_mixture)
 
 _MIX_MATERIAL = {
-    "name": _F(_text()),
-    "source": _F(_text("a string", empty_ok=True), ""),
-    "mixture": _F(_MIXTURE),
+    "name": _MATERIAL["name"],
+    "source": _MATERIAL["source"],
+    "mixture": _F(_MIXTURE, doc="a fully dense mixture of other materials: density, moduli, eos, strength and "
+                                "thermal are derived (warp_impact/mixture.py); only name and source beside it",
+                  shown="none"),
 }
 
 
@@ -710,23 +531,40 @@ def _resolve_mixture(m: Material, materials: Mapping[str, Material], physics: Ph
 
 _SIZE = _vec2("a size [dx, dy] of two positive numbers (m)", lambda x, y: x > 0 and y > 0)
 _REGION_KINDS = {
-    "rectangle": ({"origin": _F(_vec2()), "size": _F(_SIZE)}, lambda d: Shape(**d)),
-    "disk": ({"center": _F(_vec2()), "radius": _F(_pos("m"))}, lambda d: Shape(**d)),
-    "polygon": ({"vertices": _F(_vertices_check())}, lambda d: Shape(**d)),
+    "rectangle": ({"origin": _F(_vec2(), doc="the corner of smallest x and y"),
+                   "size": _F(_SIZE, doc="the extents along x and y")}, lambda d: Shape(**d),
+                  "an axis-aligned rectangle"),
+    "disk": ({"center": _F(_vec2(), doc="the centre; in axisymmetry on the axis (y = 0: a sphere) or at "
+                                        "y >= radius (a torus)"),
+              "radius": _F(_pos("m"), doc="the radius")}, lambda d: Shape(**d), "a disk"),
+    "polygon": ({"vertices": _F(_vertices_check(), doc="the corners in order, either way round (stored "
+                                                       "counter-clockwise); edges may not cross or touch")},
+                lambda d: Shape(**d), "a simple polygon"),
 }
 _REGION = _variant(_REGION_KINDS)
-_SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path (string)"))}, lambda d: Shape(**d))})
+_SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path (string)"),
+                                                         doc="a mesh file read through meshio (cells checked, bad "
+                                                             "ones refused); relative to the scene file's folder")},
+                                             lambda d: Shape(**d),
+                                             "the cells of a mesh file: Wilkins cells as given, SPH one particle "
+                                             "per cell")})
 
-_VELOCITY = _vec2("a velocity [vx, vy] (m/s)")
+_VELOCITY = _vec2("a velocity [vx, vy] (m/s)", unit="m/s")
 _BODY = {
-    "name": _F(_text()),
-    "material": _F(_text("the name of a [[material]]")),
-    "method": _F(_enum("sph", "wilkins")),
-    "shape": _F(_SHAPE),
-    "spacing": _F(_pos("m"), None),  # required unless the shape is a mesh (checked below)
-    "velocity": _F(_VELOCITY, (0.0, 0.0)),
-    "temperature": _F(_pos("K"), 293.0),
-    "mesh": _F(_enum("quad", "triangle", "polygon"), "quad"),
+    "name": _F(_text(), doc="the name boundaries, contacts and --set refer to (unique)"),
+    "material": _F(_text("the name of a [[material]]"), doc="the [[material]] it is made of"),
+    "method": _F(_enum("sph", "wilkins"), doc='"sph": corrected SPH particles; "wilkins": a Lagrangian mesh of '
+                                               "polygon cells (Wilkins' method)"),
+    "shape": _F(_SHAPE, doc="the region the body fills at t = 0 (rectangle, disk, polygon or mesh file)"),
+    "spacing": _F(_pos("m"), None,  # required unless the shape is a mesh (checked in parse_scene_dict)
+                  doc="SPH particle spacing or Wilkins cell size: at most half the shape's smaller extent, at most "
+                      "1e9 particles or cells", shown="required (not for a mesh shape)"),
+    "velocity": _F(_VELOCITY, (0.0, 0.0), doc="initial velocity (uniform)"),
+    "temperature": _F(_pos("K"), 293.0, doc="initial temperature (uniform; [[initial]] regions may differ), the "
+                                            "reference of the heat reported"),
+    "mesh": _F(_enum("quad", "triangle", "polygon"), "quad",
+               doc='Wilkins cells: "quad" (structured, O-grid disks), "triangle" (checkerboard split), "polygon" '
+                   "(centroid dual of a triangulation); unused by SPH and mesh shapes"),
 }
 
 
@@ -738,16 +576,35 @@ def _build_fixed(d: dict) -> Boundary:
 
 
 _BOUNDARY = _variant({
-    "rigid_wall": ({"point": _F(_vec2()), "normal": _F(_unit_normal()),
-                    "friction": _F(_nonneg(), 0.0), "temperature": _F(_pos("K"), None)},
-                   lambda d: Boundary(**d)),
-    "fixed": ({"body": _F(_text("the name of a [[body]]")), "region": _F(_REGION),
-               "velocity": _F(_VELOCITY, None), "temperature": _F(_pos("K"), None)}, _build_fixed),
-    "symmetry": ({"point": _F(_vec2()), "normal": _F(_unit_normal())}, lambda d: Boundary(**d)),
-}, common={"name": _F(_text(), "")})
+    "rigid_wall": ({"point": _F(_vec2(), doc="a point of the wall line"),
+                    "normal": _F(_unit_normal(), doc="the wall's normal, towards the bodies (normalised on load)"),
+                    "friction": _F(_nonneg(), 0.0, doc="Coulomb coefficient: not available yet (issue 4), only 0 "
+                                                       "is accepted"),
+                    "temperature": _F(_pos("K"), None, doc="wall temperature: not available yet (issue 5), refused; "
+                                                           "walls are adiabatic", shown="none")},
+                   lambda d: Boundary(**d), "a fixed frictionless, adiabatic plane: an element that would pass it "
+                                            'is put on it, its normal velocity removed (no wall with [physics] '
+                                            'contact = "off")'),
+    "fixed": ({"body": _F(_text("the name of a [[body]]"), doc="the [[body]] held"),
+               "region": _F(_REGION, doc="the body's elements (particles, cell centroids) inside it are held"),
+               "velocity": _F(_VELOCITY, None, doc="a held velocity: not available yet, refused",
+                              shown="none"),
+               "temperature": _F(_pos("K"), None, doc="the held elements start at and keep this temperature (wins "
+                                                      "over [[initial]]); needs heat conduction", shown="none")},
+              _build_fixed, "elements of a body held at a temperature (needs [physics] thermal = true and a "
+                            "material with thermal.conductivity > 0)"),
+    "symmetry": ({"point": _F(_vec2(), doc="a point of the mirror line"),
+                  "normal": _F(_unit_normal(), doc="the mirror line's normal (normalised on load)")},
+                 lambda d: Boundary(**d), "a mirror line: not available yet, refused (plane_strain only; the "
+                                          "axis of axisymmetry is one already)"),
+}, common={"name": _F(_text(), "", doc="optional, for --set boundary.NAME.key=...")})
 
-_INITIAL = {"name": _F(_text(), ""), "body": _F(_text("the name of a [[body]]")), "region": _F(_REGION),
-            "temperature": _F(_pos("K"))}
+_INITIAL = {"name": _F(_text(), "", doc="optional, for --set initial.NAME.key=..."),
+            "body": _F(_text("the name of a [[body]]"), doc="the [[body]] whose elements it sets"),
+            "region": _F(_REGION, doc="the body's elements (particles, cell centroids) inside it start at "
+                                      "temperature"),
+            "temperature": _F(_pos("K"), doc="their initial temperature (later entries win; a fixed boundary's "
+                                             "wins over all)")}
 
 
 def _pair_check() -> _Check:
@@ -761,15 +618,29 @@ def _pair_check() -> _Check:
 
 
 _CONTACT = {
-    "bodies": _F(_pair_check()),
-    "friction": _F(_nonneg(), 0.0),
-    "corner": _F(_enum("study", "johnson"), "study"),
-    "master": _F(_text("the name of one of the pair's bodies", empty_ok=True), ""),
-    "sph_mass": _F(_enum("carried", "effective"), "carried"),
-    "sph_surface": _F(_enum("smooth", "disks"), "smooth"),
-    "heat": _F(_enum("perfect", "none"), ""),
-    "name": _F(_text(), ""),
-    "normal": _F(_enum("kinematic", "penalty"), "kinematic"),
+    "bodies": _F(_pair_check(), doc="the pair these settings are for (one entry per pair)"),
+    "friction": _F(_nonneg(), 0.0, doc="Coulomb coefficient of the kinematic correction (0: frictionless)"),
+    "corner": _F(_enum("study", "johnson"), "study",
+                 doc='"study": distance to the nearest point of the master polyline, corner pseudo-normals; '
+                     '"johnson": the original projection onto segments along their normals'),
+    "master": _F(_text("the name of one of the pair's bodies", empty_ok=True), "",
+                 doc="the body whose surface is master, one pass; default: the mesh body for SPH against a mesh, "
+                     "else symmetric (two passes)", shown='"" (the default rule)'),
+    "sph_mass": _F(_enum("carried", "effective"), "carried",
+                   doc='inertia of SPH points in contact: "carried" rho V; "effective" M of eq. 1.30 (the study\'s; '
+                       "breaks the momentum balance of this scheme)"),
+    "sph_surface": _F(_enum("smooth", "disks"), "smooth",
+                      doc='an SPH master\'s surface: "smooth" tangent planes of the outer particles (disks at '
+                          'corners, jets); "disks" the union of half-spacing disks'),
+    "heat": _F(_enum("perfect", "none"), "",
+               doc='"perfect": continuous temperature and flux across touching facets; "none": adiabatic; '
+                   '"perfect" needs [physics] thermal and both materials conducting',
+               shown='"perfect" where both materials conduct and [physics] thermal, else "none"'),
+    "name": _F(_text(), "", doc="optional, for --set contact.NAME.key=..."),
+    "normal": _F(_enum("kinematic", "penalty"), "kinematic",
+                 doc='"kinematic": Johnson\'s correction of velocities and positions (inelastic); "penalty": a '
+                     "conservative pair potential between the particles' disks (two SPH bodies only, frictionless, "
+                     "without master, corner, sph_mass, sph_surface)"),
 }
 # keys of a [[contact]] that the kinematic correction reads and a penalty pair has no use for (refused with it)
 _PENALTY_REFUSES = ("master", "corner", "sph_mass", "sph_surface")
@@ -809,50 +680,299 @@ def _fields_check() -> _Check:
 
 
 _SETTINGS = {
-    "name": _F(_text()),
-    "geometry": _F(_enum("plane_strain", "axisymmetric")),
-    "end_time": _F(_pos("s")),
-    "precision": _F(_enum("float32", "float64")),
-    "device": _F(_device_check(), "auto"),
-    "cfl": _F(_number("a number in (0, 1]", lambda v: 0 < v <= 1), 0.3),
-    "time_stepping": _F(_enum("global", "local"), "global"),
+    "name": _F(_text(), doc="the run's name (the default output folder out/<name>)"),
+    "geometry": _F(_enum("plane_strain", "axisymmetric"),
+                   doc='"plane_strain" (x, y, per unit depth) or "axisymmetric" (x axial, y the radius, bodies at '
+                       "y >= 0)"),
+    "end_time": _F(_pos("s"), doc="simulated time of the run"),
+    "precision": _F(_enum("float32", "float64"), doc="floating point of the state and kernels (positions are "
+                                                     "float64 in both)"),
+    "device": _F(_device_check(), "auto", doc='Warp device; "auto": cuda:0 when a CUDA device exists, else cpu'),
+    "cfl": _F(_number("a number in (0, 1]", lambda v: 0 < v <= 1), 0.3,
+              doc="time-step safety factor: dt = cfl min(element size / (c + |v|))"),
+    "time_stepping": _F(_enum("global", "local"), "global",
+                        doc='"global": one step for all; "local": per-cell steps of 2^l base steps (l <= 4) for '
+                            "Wilkins bodies; not with SPH bodies or heat conduction"),
 }
 _PHYSICS = {
-    "strength": _F(_boolean(), True),
-    "thermal": _F(_boolean(), False),
-    "contact": _F(_contact_check(), "auto"),
+    "strength": _F(_boolean(), True, doc="deviatoric stress; false: hydrodynamic (G = 0, elastic model)"),
+    "thermal": _F(_boolean(), False, doc="plastic and viscous work heat, and heat conducts where a material has "
+                                         "thermal.conductivity > 0; every body's material then needs thermal"),
+    "contact": _F(_contact_check(), "auto", doc='"auto" / "on" (true): rigid walls act and every pair of bodies '
+                                                'is in contact; "off" (false): neither, no [[contact]] allowed'),
 }
 _OUTPUT = {
-    "dir": _F(_text("a folder path (string)"), None),  # None -> "out/<scene name>"
-    "every": _F(_nonneg("s"), 0.0),
-    "fields": _F(_fields_check(), ("velocity", "pressure", "plastic_strain")),
-    "format": _F(_enum("vtkhdf", "pvd"), "vtkhdf"),
-    "history_every": _F(_nonneg("s"), 0.0),
-    "checkpoint_every": _F(_nonneg("s"), 0.0),
+    "dir": _F(_text("a folder path (string)"), None,  # None -> "out/<scene name>"
+              doc="output folder, kept as given (the CLI resolves it; --out overrides)",
+              shown='"out/<scene name>"'),
+    "every": _F(_nonneg("s"), 0.0, doc="simulated time between frames; 0: no frames"),
+    "fields": _F(_fields_check(), ("velocity", "pressure", "plastic_strain"), doc="the fields written in frames"),
+    "format": _F(_enum("vtkhdf", "pvd"), "vtkhdf",
+                 doc='frames as "vtkhdf" (one temporal frames.vtkhdf) or "pvd" (frames.pvd + a .vtp per frame)'),
+    "history_every": _F(_nonneg("s"), 0.0, doc="simulated time between history.csv rows; 0: end_time / 200",
+                        shown="0 (end_time / 200)"),
+    "checkpoint_every": _F(_nonneg("s"), 0.0,
+                           doc="simulated time between checkpoint.h5 writes (at the first history or frame stop "
+                               "at or after each multiple, and at the end); 0: none"),
 }
+_VISCOSITY = _table({
+    "linear": _F(_nonneg(), 0.5, doc="linear coefficient alpha in mu_ij"),
+    "quadratic": _F(_nonneg(), 1.0, doc="quadratic coefficient beta in mu_ij^2"),
+}, lambda d: d)
+_MESH_VISCOSITY = _table({
+    "linear": _F(_nonneg(), 0.2, doc="linear coefficient Cl: - Cl rho c sqrt(A) div v"),
+    "quadratic": _F(_nonneg(), 2.0, doc="quadratic coefficient Cq: Cq^2 rho A (div v)^2"),
+}, lambda d: d)
 _NUMERICS = {
-    "artificial_viscosity": _F(_table({"linear": _F(_nonneg(), 0.5), "quadratic": _F(_nonneg(), 1.0)},
-                                      lambda d: d), {"linear": 0.5, "quadratic": 1.0}),
-    "mesh_viscosity": _F(_table({"linear": _F(_nonneg(), 0.2), "quadratic": _F(_nonneg(), 2.0)},
-                                lambda d: d), {"linear": 0.2, "quadratic": 2.0}),
-    "hourglass": _F(_number("a number in [0, 1] (Wilkins anti-hourglass coefficient)", lambda v: 0 <= v <= 1), 0.1),
+    "artificial_viscosity": _F(_VISCOSITY, _VISCOSITY({}),
+                               doc="SPH: Monaghan's pairwise viscosity in approach, times a Balsara-type "
+                                   "switch (acts on compression, not on shear); its work heats"),
+    "mesh_viscosity": _F(_MESH_VISCOSITY, _MESH_VISCOSITY({}),
+                         doc="Wilkins: the bulk q of a compressing cell, length sqrt(A); its work heats"),
+    "hourglass": _F(_number("a number in [0, 1] (Wilkins anti-hourglass coefficient)", lambda v: 0 <= v <= 1), 0.1,
+                    doc="Wilkins: the corner velocities' departure from their linear fit, opposed by "
+                        "kappa rho c sqrt(A); 0: off"),
     "hourglass_stiffness": _F(_number("a number in [0, 1] (Wilkins hourglass stiffness / G)", lambda v: 0 <= v <= 1),
-                              0.05),
+                              0.05, doc="Wilkins: the corners' departure from an affine map of the initial cell, "
+                                        "opposed by a stiffness of this times G (conservative); 0: off"),
     "subzonal_pressure": _F(_number("a number in [0, 2] (Wilkins sub-zonal pressure coefficient)",
-                                    lambda v: 0 <= v <= 2), 0.1),
-    "smoothing_length": _F(_number("a number in [1, 3] (SPH h / spacing)", lambda v: 1 <= v <= 3), 1.3),
-    "singular_guard": _F(_number("a number in (0, 1)", lambda v: 0 < v < 1), 1e-2),
+                                    lambda v: 0 <= v <= 2), 0.1,
+                            doc="Wilkins: sub-zonal pressures (Caramana & Shashkov 1998), this times rho c^2 "
+                                "times each corner sub-zone's density excess; 0: off"),
+    "smoothing_length": _F(_number("a number in [1, 3] (SPH h / spacing)", lambda v: 1 <= v <= 3), 1.3,
+                           doc="SPH: h / spacing of the Wendland C2 kernel (support 2h)"),
+    "singular_guard": _F(_number("a number in (0, 1)", lambda v: 0 < v < 1), 1e-2,
+                         doc="SPH: the moment matrix's eigenvalues are floored at this times the largest "
+                             "(counted in summary.json singular_moment_fallbacks)"),
     "conduction_substeps": _F(_number("a whole number in [1, 64] (most conduction substeps per mechanical step)",
-                                      lambda v: 1 <= v <= 64 and v == int(v)), 8.0),
+                                      lambda v: 1 <= v <= 64 and v == int(v)), 8.0,
+                              doc="most explicit heat-conduction substeps per mechanical step (the step is kept "
+                                  "below that many conduction limits); 1: no sub-cycling"),
     "artificial_stress": _F(_number("a number in [0, 1] (SPH artificial stress coefficient epsilon; 0: off)",
-                                    lambda v: 0 <= v <= 1), 0.0),
+                                    lambda v: 0 <= v <= 1), 0.0,
+                            doc="SPH: epsilon of the Monaghan / Gray-Monaghan-Swift artificial stress against the "
+                                "tensile instability (0.3 typical; not for strongly compressed flow); 0: off"),
     "particle_shift": _F(_number("a number in [0, 4] (SPH particle shift coefficient; 0: off)",
-                                 lambda v: 0 <= v <= 4), 0.0),
+                                 lambda v: 0 <= v <= 4), 0.0,
+                         doc="SPH: pairwise particle shift of pairs nearer than 3/4 of their size, against pairing "
+                             "in liquid-like bodies (not for elastic ones); 0: off"),
 }
 
 _TABLES = {"scene": _SETTINGS, "physics": _PHYSICS, "output": _OUTPUT, "numerics": _NUMERICS}
 _ARRAYS = ("material", "body", "boundary", "contact", "initial")
+# what each table / array of tables is for (the scene reference's section lines)
+_SECTION_DOCS = {
+    "scene": "The run: name, geometry, duration, precision, device and time step.",
+    "physics": "Which effects are on.",
+    "output": "What is written, and how often (simulated time).",
+    "numerics": "Method coefficients; the defaults suit the reference scenes.",
+    "material": "Materials, by name; a body names one. A material is either given (its own keys, or a library "
+                "entry and keys over it) or a mixture of other materials.",
+    "body": "The bodies, each one material and one method.",
+    "boundary": "Walls and held regions; the table's type picks its keys.",
+    "contact": "Settings of one pair of bodies in contact (every pair is in contact unless [physics] contact = "
+               '"off"; pairs without an entry take these defaults).',
+    "initial": "Regions of a body that start at another temperature (needs a temperature field: [physics] "
+               "thermal = true or a temperature-dependent strength).",
+}
 _TOP_KEYS = (*_TABLES, *_ARRAYS)
+
+
+# --------------------------------------------------------------------------- the typed scene
+# Each field that a schema key fills takes its default from that key (_d): the schema above is the one place
+# the defaults are stated (docs/scene.md and summary.json echo them from there).
+
+def _d(schema: Mapping[str, _F], key: str) -> Any:
+    default = schema[key].default
+    assert default is not _REQ, key
+    return default
+
+
+_JC = _STRENGTH.variants["johnson_cook"][0]
+_WALL = _BOUNDARY.variants["rigid_wall"][0]
+
+
+@dataclass(frozen=True)
+class SceneSettings:
+    name: str
+    geometry: str          # "plane_strain" | "axisymmetric" (x = axial, y = radius)
+    end_time: float        # s
+    precision: str         # "float32" | "float64"
+    device: str = _d(_SETTINGS, "device")
+    cfl: float = _d(_SETTINGS, "cfl")
+    time_stepping: str = _d(_SETTINGS, "time_stepping")
+
+
+@dataclass(frozen=True)
+class Physics:
+    strength: bool = _d(_PHYSICS, "strength")
+    thermal: bool = _d(_PHYSICS, "thermal")
+    contact: str = _d(_PHYSICS, "contact")
+
+
+@dataclass(frozen=True)
+class Output:
+    dir: str                           # resolved: "out/<scene name>" when not given
+    every: float = _d(_OUTPUT, "every")
+    fields: tuple[str, ...] = _d(_OUTPUT, "fields")
+    format: str = _d(_OUTPUT, "format")
+    history_every: float = _d(_OUTPUT, "history_every")   # resolved: end_time / 200 for 0 in the file
+    checkpoint_every: float = _d(_OUTPUT, "checkpoint_every")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    artificial_viscosity_linear: float = _d(_NUMERICS, "artificial_viscosity")["linear"]
+    artificial_viscosity_quadratic: float = _d(_NUMERICS, "artificial_viscosity")["quadratic"]
+    smoothing_length: float = _d(_NUMERICS, "smoothing_length")
+    singular_guard: float = _d(_NUMERICS, "singular_guard")
+    mesh_viscosity_linear: float = _d(_NUMERICS, "mesh_viscosity")["linear"]
+    mesh_viscosity_quadratic: float = _d(_NUMERICS, "mesh_viscosity")["quadratic"]
+    hourglass: float = _d(_NUMERICS, "hourglass")
+    hourglass_stiffness: float = _d(_NUMERICS, "hourglass_stiffness")
+    subzonal_pressure: float = _d(_NUMERICS, "subzonal_pressure")
+    conduction_substeps: float = _d(_NUMERICS, "conduction_substeps")
+    artificial_stress: float = _d(_NUMERICS, "artificial_stress")
+    particle_shift: float = _d(_NUMERICS, "particle_shift")
+
+
+@dataclass(frozen=True)
+class EOS:
+    type: str                          # "mie_gruneisen" | "linear"
+    c0: float = 0.0                    # m/s
+    s: float = 0.0
+    gamma0: float = 0.0
+    bulk_modulus: float = 0.0          # Pa
+
+
+@dataclass(frozen=True)
+class Strength:
+    type: str    # "elastic" | "perfectly_plastic" | "linear_hardening" | "johnson_cook" | "tabulated_temperature"
+    yield_stress: float = 0.0          # Pa
+    hardening_modulus: float = 0.0     # Pa
+    A: float = 0.0                     # Pa
+    B: float = 0.0                     # Pa
+    n: float = 0.0
+    C: float = 0.0
+    m: float = 0.0
+    T_ref: float = _d(_JC, "T_ref")     # K
+    T_melt: float = 0.0                # K
+    eps_rate_ref: float = _d(_JC, "eps_rate_ref")  # 1/s
+    T: tuple[float, ...] = ()          # K, strictly increasing (tabulated_temperature)
+    yield_table: tuple[float, ...] = ()  # Pa at T (the TOML key "yield_stress" of a tabulated strength)
+
+
+@dataclass(frozen=True)
+class ThermalProps:
+    specific_heat: float               # J/(kg K)
+    conductivity: float = _d(_THERMAL.schema, "conductivity")       # W/(m K)
+    taylor_quinney: float = _d(_THERMAL.schema, "taylor_quinney")   # fraction of plastic work to heat
+
+
+@dataclass(frozen=True)
+class Mixture:
+    """A fully dense mixture of other materials (warp_impact/mixture.py: the mixing rules)."""
+    components: tuple[str, ...]        # names of [[material]] entries that are not mixtures
+    rule: str                          # "equilibrium" | "additive_hugoniot"
+    volume_fractions: tuple[float, ...]  # at the reference state (resolved from mass fractions if given so)
+    mass_fractions: tuple[float, ...]
+    given: str = "volume"              # which fractions the scene gave: "volume" | "mass"
+
+
+@dataclass(frozen=True)
+class Material:
+    name: str
+    density: float                     # kg/m^3
+    shear_modulus: float               # Pa
+    eos: EOS
+    strength: Strength
+    thermal: ThermalProps | None
+    source: str = _d(_MATERIAL, "source")    # free-text citation
+    library: str = _d(_MATERIAL, "library")  # library entry it was built on, "" if none
+    mixture: Mixture | None = None     # a mixture: density, moduli, eos, strength, thermal derived from it
+
+
+@dataclass(frozen=True)
+class Shape:
+    type: str                          # "rectangle" | "disk" | "polygon" | "mesh"
+    origin: tuple[float, float] = (0.0, 0.0)
+    size: tuple[float, float] = (0.0, 0.0)
+    center: tuple[float, float] = (0.0, 0.0)
+    radius: float = 0.0
+    vertices: tuple[tuple[float, float], ...] = ()   # counter-clockwise
+    file: str = ""                     # mesh file, resolved against the scene file's folder
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str
+    material: str
+    method: str                        # "sph" | "wilkins"
+    shape: Shape
+    spacing: float                     # m; 0.0 for a mesh shape given without spacing
+    velocity: tuple[float, float] = _d(_BODY, "velocity")
+    temperature: float = _d(_BODY, "temperature")   # K
+    mesh: str = _d(_BODY, "mesh")                   # Wilkins: "quad" | "triangle" | "polygon"
+
+
+@dataclass(frozen=True)
+class Boundary:
+    type: str                          # "rigid_wall" | "fixed" | "symmetry"
+    point: tuple[float, float] = (0.0, 0.0)
+    normal: tuple[float, float] = (1.0, 0.0)   # unit
+    friction: float = _d(_WALL, "friction")
+    temperature: float | None = _d(_WALL, "temperature")
+    body: str = ""
+    region: Shape | None = None
+    velocity: tuple[float, float] | None = _d(_BOUNDARY.variants["fixed"][0], "velocity")
+    name: str = _d(_BOUNDARY.common, "name")
+
+
+@dataclass(frozen=True)
+class InitialTemperature:
+    body: str
+    region: Shape                      # rectangle | disk | polygon
+    temperature: float                 # K, the initial temperature of the body's elements inside the region
+    name: str = _d(_INITIAL, "name")
+
+
+@dataclass(frozen=True)
+class Contact:
+    bodies: tuple[str, str]            # the pair (two body names)
+    friction: float = _d(_CONTACT, "friction")
+    corner: str = _d(_CONTACT, "corner")
+    master: str = _d(_CONTACT, "master")             # "" = the default rule (see warp_impact/contact.py)
+    sph_mass: str = _d(_CONTACT, "sph_mass")
+    sph_surface: str = _d(_CONTACT, "sph_surface")
+    heat: str = _d(_CONTACT, "heat")                 # "" = perfect when both conduct (contact.py: heat_on)
+    name: str = _d(_CONTACT, "name")
+    normal: str = _d(_CONTACT, "normal")
+
+
+@dataclass(frozen=True)
+class Scene:
+    source: str                        # scene file path, or "<default scene>"
+    scene: SceneSettings
+    physics: Physics
+    output: Output
+    numerics: Numerics
+    materials: tuple[Material, ...]
+    bodies: tuple[Body, ...]
+    boundaries: tuple[Boundary, ...]
+    contacts: tuple[Contact, ...] = ()
+    initial: tuple[InitialTemperature, ...] = ()
+
+    def material(self, name: str) -> Material:
+        for m in self.materials:
+            if m.name == name:
+                return m
+        raise KeyError(f"no material {name!r}; known: {', '.join(m.name for m in self.materials)}")
+
+    def body(self, name: str) -> Body:
+        for b in self.bodies:
+            if b.name == name:
+                return b
+        raise KeyError(f"no body {name!r}; known: {', '.join(b.name for b in self.bodies)}")
 
 
 # --------------------------------------------------------------------------- material library
@@ -993,6 +1113,17 @@ def _check_axisymmetric(shape: Shape) -> None:
                    path=("shape", "center"))
     if shape.type == "polygon" and min(p[1] for p in shape.vertices) < 0:
         raise _Bad(f"all y >= 0 {why}", [list(p) for p in shape.vertices], path=("shape", "vertices"))
+
+
+# strength models whose flow stress depends on temperature (warp_impact/materials.py: TEMPERATURE_DEPENDENT)
+_T_DEPENDENT = frozenset({"johnson_cook", "tabulated_temperature"})
+
+
+def _temperature_dependent(m: Material, materials: Mapping[str, Material]) -> bool:
+    """Whether a material's yield depends on temperature (a mixture's: any component's)."""
+    if m.mixture is not None and len(m.mixture.components) > 1:
+        return any(materials[c].strength.type in _T_DEPENDENT for c in m.mixture.components)
+    return m.strength.type in _T_DEPENDENT
 
 
 def _yield_key(s: Strength) -> tuple[str | None, float]:
@@ -1139,6 +1270,21 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
                 with _at(source, f'[[material]] "{name}"'):
                     raise _Bad(f"{_THERMAL.desc} (required because [physics] thermal = true)",
                                kind="missing", path=("thermal",))
+    # what the run will build (warp_impact/physics.py: features computes the same from the Scene)
+    conduction = physics.thermal and any((materials[n].thermal.conductivity if materials[n].thermal else 0.0) > 0
+                                         for n in used)
+    temperature_field = physics.thermal or any(_temperature_dependent(materials[n], materials) for n in used)
+    if settings.time_stepping == "local":
+        with _at(source, "[scene]"):
+            sph = [b.name for b in bodies.values() if b.method == "sph"]
+            if sph:
+                raise _Bad(f'"global" with SPH bodies ("local" steps apply to Wilkins bodies; SPH bodies advance '
+                           f'with the global step; body "{sph[0]}" is SPH)', settings.time_stepping,
+                           path=("time_stepping",))
+            if conduction:
+                raise _Bad('"global" with heat conduction ("local" steps with conduction are not available yet; '
+                           "conduction is on with [physics] thermal = true and a material with "
+                           "thermal.conductivity > 0)", settings.time_stepping, path=("time_stepping",))
 
     boundaries: list[Boundary] = []
     for i, entry in enumerate(_array(raw, "boundary", source)):
@@ -1151,6 +1297,21 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
             if b.type == "symmetry" and settings.geometry == "axisymmetric":
                 raise _Bad('"symmetry" needs plane_strain geometry (in axisymmetry the axis y = 0 is '
                            "the symmetry line already)", kind="text", path=("type",))
+            if b.type == "symmetry":
+                raise _Bad('"rigid_wall" or "fixed" ("symmetry" boundaries are not available yet)', b.type,
+                           path=("type",))
+            if b.type == "fixed" and b.velocity is not None:
+                raise _Bad('no velocity on a "fixed" boundary: held velocities are not available yet (only '
+                           "temperature)", kind="text", path=("velocity",))
+            if b.type == "fixed" and not conduction:
+                raise _Bad('a held temperature needs heat conduction: [physics] thermal = true and a material with '
+                           "thermal.conductivity > 0", kind="text", path=("temperature",))
+            if b.type == "rigid_wall" and b.friction != 0.0:
+                raise _Bad("0 (wall friction is not available yet, issue 4: walls are frictionless)", b.friction,
+                           path=("friction",))
+            if b.type == "rigid_wall" and b.temperature is not None:
+                raise _Bad("no temperature on a rigid_wall: wall temperatures are not available yet (issue 5: "
+                           "walls are adiabatic)", kind="text", path=("temperature",))
             boundaries.append(b)
 
     contacts: list[Contact] = []
@@ -1193,6 +1354,10 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
             v = _fields(entry, _INITIAL)
             if v["body"] not in bodies:
                 raise _Bad("the name of a [[body]]: " + ", ".join(bodies), v["body"], path=("body",))
+            if not temperature_field:
+                raise _Bad("[[initial]] temperatures need a temperature field: [physics] thermal = true or a "
+                           "temperature-dependent strength (johnson_cook, tabulated_temperature)", kind="text",
+                           path=("temperature",))
             initial.append(InitialTemperature(**v))
 
     return Scene(source=source, scene=settings, physics=physics, output=output, numerics=numerics,

@@ -80,25 +80,6 @@ class Solver:
         body_scene = [k for k, sc in enumerate(scenes) for _ in sc.bodies] if batch else None
         self.features = f = features(scene) if not batch else dataclasses.replace(features(scenes[0]),
                                                                                    walls=features(scene).walls)
-        for b in scene.boundaries:
-            if b.type == "symmetry":
-                raise NotImplementedError(f"{scene.source}: [[boundary]] type = {b.type!r} is not available yet; "
-                                          "only rigid_wall and fixed (temperature)")
-            if b.type == "fixed" and b.velocity is not None:
-                raise NotImplementedError(f"{scene.source}: [[boundary]] type = \"fixed\": velocity is not available "
-                                          "yet (only temperature)")
-            if b.type == "fixed" and not f.conduction:
-                raise ValueError(f"{scene.source}: [[boundary]] type = \"fixed\": temperature needs heat conduction: "
-                                 "[physics] thermal = true and a material with thermal.conductivity > 0")
-            if b.type == "rigid_wall" and (b.friction != 0.0 or b.temperature is not None):
-                raise NotImplementedError(f"{scene.source}: [[boundary]] rigid_wall: friction and temperature are not "
-                                          "available yet (issues 4 and 5); walls are frictionless and adiabatic")
-        if f.local and f.sph:
-            raise NotImplementedError(f"{scene.source}: [scene] time_stepping = 'local' applies to Wilkins bodies; "
-                                      "SPH bodies advance with the global step")
-        if f.local and f.conduction:
-            raise NotImplementedError(f"{scene.source}: heat conduction with [scene] time_stepping = 'local' is not "
-                                      "available yet")
         self.body_names = [b.name for b in scene.bodies]
         index = {name: k for k, name in enumerate(self.body_names)}
         self.p = self.mesh = self.K = self.KW = None
@@ -133,9 +114,6 @@ class Solver:
                 self.mesh = st.build_mesh(scene, self.KW, f.scalar, self.device, f.use_temperature, f.heating,
                                           f.walls, f.strength, index, f.local)
             if scene.initial:
-                if not f.use_temperature:
-                    raise ValueError(f"{scene.source}: [[initial]] temperatures need a temperature field: [physics] "
-                                     "thermal = true or a temperature-dependent strength")
                 apply_initial_temperatures(scene, self.p, self.mesh, index)
             self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric) \
                 if f.contact else None
