@@ -346,7 +346,7 @@ def _vertices_check() -> _Check:
         area2 = sum(pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0] * pts[i][1]
                     for i in range(len(pts)))
         return tuple(pts if area2 > 0 else pts[::-1])  # counter-clockwise
-    return _Check(desc, fn)
+    return _Check(desc, fn, unit="m")
 
 
 def _unit_normal() -> _Check:
@@ -776,6 +776,77 @@ _SECTION_DOCS = {
                "thermal = true or a temperature-dependent strength).",
 }
 _TOP_KEYS = (*_TABLES, *_ARRAYS)
+
+
+# --------------------------------------------------------------------------- the schema, walked
+
+@dataclass(frozen=True)
+class _Section:
+    """One section of the scene reference: a table, an array of tables, a nested table or one type of a typed
+    table; ``rows`` are (key, entry), a ``type`` key as (key, None) with ``types`` its choices and their docs."""
+    title: str
+    doc: str
+    rows: tuple[tuple[str, _F | None], ...]
+    types: tuple[tuple[str, str], ...] = ()
+    see: tuple[tuple[str, str], ...] = ()   # (key, the section its types' keys are in) where that is another
+
+
+def _reference_sections() -> list[_Section]:
+    """Every table of the schema, each key once, in the order of docs/scene.md (tools/scene_reference.py).
+
+    A nested table or typed table gets its own sections after its parent's; a type whose keys were shown
+    already (the regions of [[boundary]] and [[initial]] are [[body]] shapes) is not repeated."""
+    out: list[_Section] = []
+    seen: dict[int, str] = {}
+
+    def table(title: str, doc: str, schema: Mapping[str, _F]) -> None:
+        at = len(out)
+        out.append(_Section(title, doc, tuple(schema.items())))
+        for key, f in schema.items():
+            nested(f"{title} {key}", f.check)
+        see = tuple((key, seen[id(f.check.variants[t][0])]) for key, f in schema.items()
+                    if f.check.variants is not None for t in list(f.check.variants)[:1]
+                    if seen[id(f.check.variants[t][0])] != f"{title} {key}")
+        out[at] = dataclasses.replace(out[at], see=see)
+
+    def nested(title: str, check: _Check) -> None:
+        if check.schema is not None:
+            table(title, "The keys of this inline table.", check.schema)
+        elif check.variants is not None:
+            variant(title, check)
+
+    def variant(title: str, check: _Check, doc: str = "") -> None:
+        if doc or check.common:
+            out.append(_Section(title, doc, (("type", None), *check.common.items()),
+                                tuple((t, v[2]) for t, v in check.variants.items())))
+            for key, f in check.common.items():
+                nested(f"{title} {key}", f.check)
+        for t, (schema, _, tdoc) in check.variants.items():
+            if id(schema) in seen:
+                continue
+            seen[id(schema)] = title
+            table(f'{title} type = "{t}"', tdoc, schema)
+
+    for name, schema in _TABLES.items():
+        table(f"[{name}]", _SECTION_DOCS[name], schema)
+    table("[[material]]", _SECTION_DOCS["material"],
+          {**_MATERIAL, **{k: f for k, f in _MIX_MATERIAL.items() if k not in _MATERIAL}})
+    table("[[body]]", _SECTION_DOCS["body"], _BODY)
+    variant("[[boundary]]", _BOUNDARY, _SECTION_DOCS["boundary"])
+    table("[[contact]]", _SECTION_DOCS["contact"], _CONTACT)
+    table("[[initial]]", _SECTION_DOCS["initial"], _INITIAL)
+    return out
+
+
+def _undocumented() -> list[str]:
+    """The schema's keys and types without a one-line doc ("[[body]] velocity", ...); tests/test_schema.py."""
+    missing = []
+    for sec in _reference_sections():
+        missing += [f"{sec.title} {k}" for k, f in sec.rows if f is not None and not f.doc.strip()]
+        missing += [f'{sec.title} type = "{t}"' for t, doc in sec.types if not doc.strip()]
+        if not sec.doc.strip():
+            missing.append(sec.title)
+    return missing
 
 
 # --------------------------------------------------------------------------- the typed scene
