@@ -417,7 +417,7 @@ _STRENGTH = _variant({
 })
 
 _THERMAL = _table({
-    "specific_heat": _F(_pos("J/(kg K)"), doc="specific heat c (e = c (T - T0) sets the temperature)"),
+    "specific_heat": _F(_pos("J/(kg K)"), doc="specific heat c: heat q per mass raises the temperature by q / c"),
     "conductivity": _F(_nonneg("W/(m K)"), 0.0,
                        doc="thermal conductivity k; 0: no conduction (with [physics] thermal, > 0 conducts "
                            "within the body and across [[contact]])"),
@@ -557,8 +557,9 @@ _BODY = {
                                                "polygon cells (Wilkins' method)"),
     "shape": _F(_SHAPE, doc="the region the body fills at t = 0 (rectangle, disk, polygon or mesh file)"),
     "spacing": _F(_pos("m"), None,  # required unless the shape is a mesh (checked in parse_scene_dict)
-                  doc="SPH particle spacing or Wilkins cell size: at most half the shape's smaller extent, at most "
-                      "1e9 particles or cells", shown="required (not for a mesh shape)"),
+                  doc="SPH particle spacing or Wilkins cell size: at most min(size) / 2 (rectangle), radius / 2 "
+                      "(disk), half the smaller side of a polygon's bounding box; at most 1e9 particles or cells",
+                  shown="required (not for a mesh shape)"),
     "velocity": _F(_VELOCITY, (0.0, 0.0), doc="initial velocity (uniform)"),
     "temperature": _F(_pos("K"), 293.0, doc="initial temperature (uniform; [[initial]] regions may differ), the "
                                             "reference of the heat reported"),
@@ -705,11 +706,11 @@ _OUTPUT = {
     "dir": _F(_text("a folder path (string)"), None,  # None -> "out/<scene name>"
               doc="output folder, kept as given (the CLI resolves it; --out overrides)",
               shown='"out/<scene name>"'),
-    "every": _F(_nonneg("s"), 0.0, doc="simulated time between frames; 0: no frames"),
+    "every": _F(_nonneg("s"), 0.0, doc="simulated time between frames (at most 1e6 frames); 0: no frames"),
     "fields": _F(_fields_check(), ("velocity", "pressure", "plastic_strain"), doc="the fields written in frames"),
     "format": _F(_enum("vtkhdf", "pvd"), "vtkhdf",
                  doc='frames as "vtkhdf" (one temporal frames.vtkhdf) or "pvd" (frames.pvd + a .vtp per frame)'),
-    "history_every": _F(_nonneg("s"), 0.0, doc="simulated time between history.csv rows; 0: end_time / 200",
+    "history_every": _F(_nonneg("s"), 0.0, doc="simulated time between history.csv rows (at most 1e6 rows); 0: end_time / 200",
                         shown="0 (end_time / 200)"),
     "checkpoint_every": _F(_nonneg("s"), 0.0,
                            doc="simulated time between checkpoint.h5 writes (at the first history or frame stop "
