@@ -698,7 +698,8 @@ _SETTINGS = {
 _PHYSICS = {
     "strength": _F(_boolean(), True, doc="deviatoric stress; false: hydrodynamic (G = 0, elastic model)"),
     "thermal": _F(_boolean(), False, doc="plastic and viscous work heat, and heat conducts where a material has "
-                                         "thermal.conductivity > 0; every body's material then needs thermal"),
+                                         "thermal.conductivity > 0 (free surfaces adiabatic); every body's "
+                                         "material then needs thermal"),
     "contact": _F(_contact_check(), "auto", doc='"auto" / "on" (true): rigid walls act and every pair of bodies '
                                                 'is in contact; "off" (false): neither, no [[contact]] allowed'),
 }
