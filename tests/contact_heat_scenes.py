@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
+import warp_impact as wi
 from warp_impact.conduction import _cell_centroids
-from warp_impact.scene import parse_scene_text
 from warp_impact.solver import Solver
 
 DX = 1e-6
@@ -20,55 +20,31 @@ DX = 1e-6
 MATS = {"a": (7800.0, 500.0, 4.7e4, 160e9, 80e9), "b": (2700.0, 900.0, 1.2e4, 70e9, 26e9)}
 T1, T2 = 1300.0, 300.0
 
-HEAD = """
-[scene]
-name = "contact_heat"
-geometry = "{geometry}"
-end_time = 1e-8
-precision = "{precision}"
-device = "cpu"
-[physics]
-thermal = {thermal}
-contact = "on"
-"""
-MAT = """
-[[material]]
-name = "{name}"
-density = {rho}
-shear_modulus = {g}
-eos = {{ type = "linear", bulk_modulus = {kb} }}
-strength = {{ type = "elastic" }}
-thermal = {{ specific_heat = {cp}, conductivity = {k} }}
-"""
-BODY = """
-[[body]]
-name = "{name}"
-material = "{name}"
-method = "{method}"
-mesh = "{mesh}"
-shape = {{ type = "rectangle", origin = [{ox}, 0.0], size = [{lx}, {ly}] }}
-spacing = {dx}
-temperature = {t}
-"""
 
-
-def scene_text(method_a, method_b, geometry="plane_strain", precision="float64", n=48, ny=4, heat="",
-               thermal="true", gap=0.0, k_b=None, dx=DX, dx_b=None, mesh="quad"):
-    """Body "a" (T1) on x in [-n dx, 0], body "b" (T2) on [gap, gap + n dx], both ny dx high; b's spacing
-    dx_b (dx), the Wilkins cells `mesh`."""
-    text = HEAD.format(geometry=geometry, precision=precision, thermal=thermal)
+def pair(method_a, method_b, geometry="plane_strain", precision="float64", n=48, ny=4, heat="", thermal=True,
+         gap=0.0, k_b=None, dx=DX, dx_b=None, mesh="quad"):
+    """A warp_impact.Scene: body "a" (T1) on x in [-n dx, 0], body "b" (T2) on [gap, gap + n dx], both ny dx
+    high; b's spacing dx_b (dx), the Wilkins cells `mesh`; heat: the [[contact]] heat key ("": no [[contact]]
+    table, the default)."""
+    s = wi.Scene("contact_heat", geometry=geometry, end_time=1e-8, precision=precision, device="cpu")
+    s.physics(thermal=thermal, contact="on")
     for name in "ab":
         rho, cp, k, kb, g = MATS[name]
-        text += MAT.format(name=name, rho=rho, cp=cp, k=k if name == "a" or k_b is None else k_b, kb=kb, g=g)
-    text += BODY.format(name="a", method=method_a, mesh=mesh, ox=-n * dx, lx=n * dx, ly=ny * dx, dx=dx, t=T1)
-    text += BODY.format(name="b", method=method_b, mesh=mesh, ox=gap, lx=n * dx, ly=ny * dx, dx=dx_b or dx, t=T2)
+        s.material(name, density=rho, shear_modulus=g, eos={"type": "linear", "bulk_modulus": kb},
+                   strength={"type": "elastic"},
+                   thermal={"specific_heat": cp, "conductivity": k if name == "a" or k_b is None else k_b})
+    for name, method, ox, sp, t in (("a", method_a, -n * dx, dx, T1), ("b", method_b, gap, dx_b or dx, T2)):
+        s.body(name, material=name, method=method, mesh=mesh,
+               shape={"type": "rectangle", "origin": [ox, 0.0], "size": [n * dx, ny * dx]}, spacing=sp,
+               temperature=t)
     if heat:
-        text += f'[[contact]]\nbodies = ["a", "b"]\nheat = "{heat}"\n'
-    return text
+        s.contact(["a", "b"], heat=heat)
+    return s
 
 
 def scene(*args, **kw):
-    return parse_scene_text(scene_text(*args, **kw), "<contact heat test>")
+    """The resolved scene of :func:`pair`."""
+    return pair(*args, **kw).resolved()
 
 
 def elements(s):

@@ -1,63 +1,31 @@
-"""Scenes of two bodies in contact, for the contact tests (SI units)."""
+"""Scenes of two bodies in contact, for the contact tests (SI units), built with warp_impact.Scene.
 
-from warp_impact.scene import parse_scene_text
+tests/test_scene_builders.py checks that these build the scenes of the TOML templates they replaced."""
 
-HEAD = """
-[scene]
-name = "{name}"
-geometry = "{geometry}"
-end_time = {end_time}
-precision = "{precision}"
-device = "cpu"
-cfl = 0.3
-
-[physics]
-strength = true
-contact = "{contact_mode}"
-
-[output]
-dir = "out/test"
-
-[[material]]
-name = "steel"
-source = "round numbers of a steel, for tests"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = {{ type = "linear", bulk_modulus = {bulk} }}
-strength = {strength}
-"""
-
-BODY = """
-[[body]]
-name = "{name}"
-material = "steel"
-method = "{method}"
-mesh = "{mesh}"
-shape = {shape}
-spacing = {spacing}
-velocity = [{vx}, {vy}]
-"""
+from sph_scenes import ELASTIC, rect  # noqa: F401  (rect re-exported)
+import warp_impact as wi
 
 
-def rect(ox, oy, lx, ly):
-    return f"{{ type = \"rectangle\", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}"
-
-
-def scene_text(bodies, geometry="plane_strain", precision="float64", end_time=1e-6,
-               strength='{ type = "elastic" }', extra="", name="pair", bulk=160e9, contact_mode="auto"):
-    """TOML of a scene with the given bodies: dicts with name, method, shape (a TOML inline table), spacing
-    and optionally velocity and mesh."""
-    text = HEAD.format(name=name, geometry=geometry, end_time=end_time, precision=precision, strength=strength,
-                       bulk=bulk, contact_mode=contact_mode)
+def steel_scene(bodies, geometry="plane_strain", precision="float64", end_time=1e-6, strength=ELASTIC,
+                contacts=(), name="pair", bulk=160e9, contact_mode="auto"):
+    """A warp_impact.Scene of bodies of one steel: dicts with name, method, shape (a dict), spacing and
+    optionally velocity and mesh; contacts: [[contact]] tables (dicts of its keys), or one such dict."""
+    s = wi.Scene(name, geometry=geometry, end_time=end_time, precision=precision, device="cpu", cfl=0.3)
+    s.physics(strength=True, contact=contact_mode)
+    s.output(dir="out/test")
+    s.material("steel", source="round numbers of a steel, for tests", density=7800.0, shear_modulus=80.0e9,
+               eos={"type": "linear", "bulk_modulus": bulk}, strength=strength)
     for d in bodies:
-        vx, vy = d.get("velocity", (0.0, 0.0))
-        text += BODY.format(name=d["name"], method=d["method"], mesh=d.get("mesh", "quad"), shape=d["shape"],
-                            spacing=d["spacing"], vx=vx, vy=vy)
-    return text + extra
+        s.body(d["name"], material="steel", method=d["method"], mesh=d.get("mesh", "quad"), shape=d["shape"],
+               spacing=d["spacing"], velocity=list(d.get("velocity", (0.0, 0.0))))
+    for c in [contacts] if isinstance(contacts, dict) else contacts:
+        s.contact(**c)
+    return s
 
 
-def two_bodies(a, b, contact="", **kw):
-    return parse_scene_text(scene_text([a, b], extra=contact, **kw), "<contact test scene>")
+def two_bodies(a, b, contact=(), **kw):
+    """The resolved scene of :func:`steel_scene` of bodies a and b; contact: [[contact]] dicts (or one)."""
+    return steel_scene([a, b], contacts=contact, **kw).resolved()
 
 
 def bars(method_a, method_b, geometry="plane_strain", speed=20.0, length=4e-3, width=1e-3, spacing=0.125e-3,
@@ -74,4 +42,3 @@ def bars(method_a, method_b, geometry="plane_strain", speed=20.0, length=4e-3, w
     c_p = ((bulk + 4.0 / 3.0 * 80e9) / 7800.0) ** 0.5  # the bars separate after 2 L / c_p
     end_time = end_time or 2.6 * length / c_p
     return two_bodies(a, b, geometry=geometry, end_time=end_time, bulk=bulk, **kw)
-

@@ -1,6 +1,38 @@
-"""Small scene texts for the physics tests (SI units)."""
+"""Small scenes for the physics tests (SI units), built with warp_impact.Scene.
 
-from warp_impact.scene import parse_scene_text
+BLOCK / WALL: the TOML text of the block scene, kept for the tests that vary scene *text* (tests/test_fuzz.py)
+and for tests/test_scene_builders.py, which checks that :func:`block` builds the scene this text gives.
+"""
+
+import warp_impact as wi
+
+STEEL = dict(source="round numbers of a steel, for tests", density=7800.0, shear_modulus=80.0e9,
+             eos={"type": "linear", "bulk_modulus": 160.0e9})
+ELASTIC = {"type": "elastic"}
+
+
+def rect(ox, oy, lx, ly):
+    return {"type": "rectangle", "origin": [ox, oy], "size": [lx, ly]}
+
+
+def block(geometry="plane_strain", precision="float64", lx=4e-3, ly=2e-3, ox=0.0, oy=0.0, spacing=0.25e-3,
+          vx=0.0, end_time=1e-6, strength=ELASTIC, walls=(), name="block", method="sph", mesh="quad"):
+    """A steel block (body "block", material "steel") at rest or moving along x; walls: (px, py, nx, ny)."""
+    s = wi.Scene(name, geometry=geometry, end_time=end_time, precision=precision, device="cpu", cfl=0.3)
+    s.physics(strength=True, contact="auto" if walls else "off")
+    s.output(dir="out/test")
+    s.material("steel", **STEEL, strength=strength)
+    s.body("block", material="steel", method=method, mesh=mesh, shape=rect(ox, oy, lx, ly), spacing=spacing,
+           velocity=[vx, 0.0])
+    for (px, py, nx, ny) in walls:
+        s.boundary("rigid_wall", point=[px, py], normal=[nx, ny])
+    return s
+
+
+def block_scene(**kw):
+    """The resolved scene of :func:`block`."""
+    return block(**kw).resolved()
+
 
 BLOCK = """
 [scene]
@@ -42,14 +74,3 @@ type = "rigid_wall"
 point = [{px}, {py}]
 normal = [{nx}, {ny}]
 """
-
-
-def block_scene(geometry="plane_strain", precision="float64", lx=4e-3, ly=2e-3, ox=0.0, oy=0.0, spacing=0.25e-3,
-                vx=0.0, end_time=1e-6, strength='{ type = "elastic" }', walls=(), name="block", method="sph",
-                mesh="quad"):
-    text = BLOCK.format(name=name, geometry=geometry, end_time=end_time, precision=precision, strength=strength,
-                        method=method, mesh=mesh,
-                        ox=ox, oy=oy, lx=lx, ly=ly, spacing=spacing, vx=vx, contact="auto" if walls else "off")
-    for (px, py, nx, ny) in walls:
-        text += WALL.format(px=px, py=py, nx=nx, ny=ny)
-    return parse_scene_text(text, "<test scene>")

@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from contact_scenes import bars, rect, scene_text, two_bodies
+from contact_scenes import bars, rect, steel_scene, two_bodies
 from warp_impact.contact import boundary_loops, max_mesh_penetration, penetration, signed_clearance
 from warp_impact.kernels import clock as kc
-from warp_impact.scene import SceneError, parse_scene_text
+from warp_impact.scene import SceneError
 from warp_impact.solver import Solver
 
 PAIRS = [("wilkins", "wilkins"), ("sph", "sph"), ("sph", "wilkins")]
-CARRIED = '[[contact]]\nbodies = ["left", "right"]\nsph_mass = "carried"\n'  # the default, said out loud
+CARRIED = dict(bodies=["left", "right"], sph_mass="carried")  # the default, said out loud
 NU0 = 80e9 * 2.0 / 3.0  # bulk modulus giving Poisson's ratio 0 with G = 80 GPa: a 1D impact
 
 
@@ -32,9 +32,9 @@ def wall_rebound(method, spacing, length=4e-3, width=1e-3, speed=20.0, device="c
     c_p = ((NU0 + 4.0 / 3.0 * 80e9) / 7800.0) ** 0.5
     bar = dict(name="bar", method=method, shape=rect(0.0, 0.0, length, width), spacing=spacing,
                velocity=(-speed, 0.0))
-    wall = '\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0]\nnormal = [1.0, 0.0]\n'
-    text = scene_text([bar], end_time=2.6 * length / c_p, bulk=NU0, extra=wall)
-    _, t0, t = run_to_end(parse_scene_text(text, "<wall>"), device)
+    sc = steel_scene([bar], end_time=2.6 * length / c_p, bulk=NU0)
+    sc = sc.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0]).resolved()
+    _, t0, t = run_to_end(sc, device)
     return t[0, kc.TOT_PX] / t[0, kc.TOT_MASS], energy(t) / energy(t0)
 
 
@@ -44,7 +44,7 @@ def test_rebound_matches_the_rigid_wall(pair, device):
     contact must give the wall's rebound velocity (within 2 %) and energy (within 1 %), conserve momentum
     to round-off and keep the two bars' velocities equal and opposite. A mixed SPH-mesh pair lies between
     its two methods' wall results."""
-    sc = bars(*pair, bulk=NU0, contact=CARRIED if "sph" in pair else "")
+    sc = bars(*pair, bulk=NU0, contact=CARRIED if "sph" in pair else ())
     _, t0, t = run_to_end(sc, device)
     v = t[:, kc.TOT_PX] / t[:, kc.TOT_MASS]
     p0 = abs(t0[0, kc.TOT_PX])
@@ -65,7 +65,7 @@ def test_rebound_energy_fine(pair):
     bars leave with at least 95 % of their impact speed (measured 97.1 / 95.7 / 96.3 %; the rest rings on
     as elastic vibration, as in the rigid-wall case)."""
     sc = bars(*pair, bulk=NU0, spacing=0.0625e-3, length=8e-3, width=0.5e-3,
-              contact=CARRIED if "sph" in pair else "")
+              contact=CARRIED if "sph" in pair else ())
     _, t0, t = run_to_end(sc)
     assert energy(t) / energy(t0) > 0.99
     assert -t[0, kc.TOT_PX] / t[0, kc.TOT_MASS] > 0.95 * 20.0
@@ -78,7 +78,7 @@ def test_mesh_nodes_on_an_sph_master_bounce(device):
     gain. Measured: rebound 17.3 m/s (the walls: SPH 17.96, Wilkins 18.70), energy 0.943. On the union of
     disks (``sph_surface = "disks"``) the nodes, which have no radius, slip through the dips between the
     disks and the bars pass through each other, both keeping their 20 m/s."""
-    sc = bars("wilkins", "sph", bulk=NU0, contact='[[contact]]\nbodies = ["left", "right"]\nmaster = "right"\n')
+    sc = bars("wilkins", "sph", bulk=NU0, contact=dict(bodies=["left", "right"], master="right"))
     _, t0, t = run_to_end(sc, device, stops=4)
     v = t[:, kc.TOT_PX] / t[:, kc.TOT_MASS]
     assert abs(t[:, kc.TOT_PX].sum()) < 1e-12 * abs(t0[0, kc.TOT_PX])
@@ -90,7 +90,7 @@ def test_mesh_nodes_on_an_sph_master_bounce(device):
 def test_effective_mass_contact_moves_the_carried_momentum(device):
     """sph_mass = "effective" (the study's inertia) exchanges impulses with the effective masses; the scheme
     conserves the carried momentum, which then drifts by J (rho V / M - 1): measured, not hidden."""
-    sc = bars("sph", "wilkins", bulk=NU0, contact=CARRIED.replace("carried", "effective"))
+    sc = bars("sph", "wilkins", bulk=NU0, contact=dict(CARRIED, sph_mass="effective"))
     _, t0, t = run_to_end(sc, device)
     assert abs(t[:, kc.TOT_PX].sum()) > 0.05 * abs(t0[0, kc.TOT_PX])
 
@@ -102,14 +102,14 @@ def punch(mode, corner, master="", device="cpu"):
     if mode == "edge":
         shape = rect(-1e-3, 0.0, 2e-3, 1.5e-3)
     else:  # a square standing on a corner
-        shape = '{ type = "polygon", vertices = [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]] }'
+        shape = {"type": "polygon", "vertices": [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]]}
     body = dict(name="punch", method="wilkins", mesh="triangle" if mode == "corner" else "quad", shape=shape,
                 spacing=sp, velocity=(0.0, -100.0))
-    contact = f'[[contact]]\nbodies = ["punch", "block"]\ncorner = "{corner}"\n'
+    contact = dict(bodies=["punch", "block"], corner=corner)
     if master:
-        contact += f'master = "{master}"\n'
+        contact["master"] = master
     sc = two_bodies(body, block, end_time=1e-6, contact=contact,
-                    strength='{ type = "perfectly_plastic", yield_stress = 0.5e9 }')
+                    strength={"type": "perfectly_plastic", "yield_stress": 0.5e9})
     s = Solver(sc, device=device)
     s.prime()
     worst = 0.0
@@ -138,13 +138,12 @@ def test_particles_on_a_substrate_never_interpenetrate(device):
     (plane strain; the disks touch each other and the substrate with their particles' surfaces): no particle of one disk comes closer to a particle of the other than the sum of their
     radii (less 1 % of a spacing), and no particle's surface gets below the substrate's surface."""
     sp = 0.5e-6
-    disk = lambda x: f'{{ type = "disk", center = [{x}, 5.0e-6], radius = 5.0e-6 }}'
+    disk = lambda x: {"type": "disk", "center": [x, 5.0e-6], "radius": 5.0e-6}
     bodies = [dict(name="p1", method="sph", shape=disk(-5.0e-6), spacing=sp, velocity=(0.0, -400.0)),
               dict(name="p2", method="sph", shape=disk(5.0e-6), spacing=sp, velocity=(0.0, -400.0)),
               dict(name="substrate", method="wilkins", shape=rect(-15e-6, -8e-6, 30e-6, 8e-6), spacing=sp)]
-    text = scene_text(bodies, end_time=10e-9, strength='{ type = "perfectly_plastic", yield_stress = 1.0e9 }',
-                      extra=CARRIED.replace('"left", "right"', '"p1", "substrate"'))
-    sc = parse_scene_text(text, "<particles on substrate>")
+    sc = steel_scene(bodies, end_time=10e-9, strength={"type": "perfectly_plastic", "yield_stress": 1.0e9},
+                     contacts=dict(CARRIED, bodies=["p1", "substrate"])).resolved()
     s = Solver(sc, device=device)
     s.prime()
     r = float(s.p.half_spacing.numpy()[0])
@@ -164,15 +163,16 @@ def test_contact_scene_errors():
     """[[contact]] is validated before anything runs: unknown bodies, a master outside the pair, a pair twice."""
     a = dict(name="left", method="wilkins", shape=rect(-1e-3, 0, 1e-3, 1e-3), spacing=0.25e-3, velocity=(1, 0))
     b = dict(name="right", method="wilkins", shape=rect(0, 0, 1e-3, 1e-3), spacing=0.25e-3, velocity=(-1, 0))
-    bad = {
-        '[[contact]]\nbodies = ["left", "nobody"]\n': 'key "bodies"',
-        '[[contact]]\nbodies = ["left", "left"]\n': 'two different body names',
-        '[[contact]]\nbodies = ["left", "right"]\nmaster = "x"\n': 'key "master"',
-        '[[contact]]\nbodies = ["left", "right"]\ncorner = "sharp"\n': 'key "corner"',
-        '[[contact]]\nbodies = ["left", "right"]\n[[contact]]\nbodies = ["right", "left"]\n': "a pair not given",
-        '[[contact]]\nbodies = ["left", "right"]\nfriction = -1\n': 'key "friction"',
-    }
-    for extra, words in bad.items():
+    lr = ["left", "right"]
+    bad = [
+        ([dict(bodies=["left", "nobody"])], 'key "bodies"'),
+        ([dict(bodies=["left", "left"])], 'two different body names'),
+        ([dict(bodies=lr, master="x")], 'key "master"'),
+        ([dict(bodies=lr, corner="sharp")], 'key "corner"'),
+        ([dict(bodies=lr), dict(bodies=["right", "left"])], "a pair not given"),
+        ([dict(bodies=lr, friction=-1)], 'key "friction"'),
+    ]
+    for extra, words in bad:
         with pytest.raises(SceneError, match=words):
             two_bodies(a, b, contact=extra)
 
@@ -193,7 +193,7 @@ def test_oblique_impact_obeys_coulomb(mu, device):
     block = dict(name="block", method="wilkins", shape=rect(-1e-3, 0.0, 2e-3, 1e-3), spacing=0.25e-3,
                  velocity=(50.0, -50.0))
     sub = dict(name="substrate", method="wilkins", shape=rect(-4e-3, -2e-3, 8e-3, 2e-3), spacing=0.25e-3)
-    contact = f'[[contact]]\nbodies = ["block", "substrate"]\nfriction = {mu}\n'
+    contact = dict(bodies=["block", "substrate"], friction=mu)
     sc = two_bodies(block, sub, end_time=0.5e-6, contact=contact)
     _, t0, t = run_to_end(sc, device)
     dpx = t[0, kc.TOT_PX] - t0[0, kc.TOT_PX]
@@ -217,7 +217,7 @@ def test_axisymmetric_cylinders_conserve_axial_momentum(methods, device):
     b = dict(name="right", method=methods[1], shape=rect(0.0, 0.0, 2e-3, 1e-3), spacing=0.25e-3,
              velocity=(-100.0, 0.0))
     sc = two_bodies(a, b, geometry="axisymmetric", end_time=0.5e-6,
-                    strength='{ type = "perfectly_plastic", yield_stress = 0.3e9 }')
+                    strength={"type": "perfectly_plastic", "yield_stress": 0.3e9})
     s, t0, t = run_to_end(sc, device, stops=2)
     assert abs(t[:, kc.TOT_PX].sum()) < 1e-12 * abs(t0[0, kc.TOT_PX])
     assert t[1, kc.TOT_XMIN] - t[0, kc.TOT_XMAX] < 1e-9 or methods[0] == "sph"
@@ -239,7 +239,7 @@ def test_float32_contact_matches_float64(device):
     assert abs(v["float32"] - v["float64"]) < 0.005 * abs(v["float64"])
 
 
-PENALTY = '[[contact]]\nbodies = ["left", "right"]\nnormal = "penalty"\n'
+PENALTY = dict(bodies=["left", "right"], normal="penalty")
 
 
 @pytest.mark.parametrize("precision", ["float64", "float32"])
@@ -286,11 +286,10 @@ def test_penalty_is_refused_where_it_does_not_apply():
                                          "body 'right' has method = \"wilkins\""):
         two_bodies(sph, mesh, contact=PENALTY)
     other = dict(mesh, method="sph")
-    for extra, words in {"friction = 0.2\n": 'key "friction"', 'master = "left"\n': 'key "master": no master',
-                         'corner = "study"\n': 'key "corner"', 'sph_mass = "carried"\n': 'key "sph_mass"',
-                         'sph_surface = "disks"\n': 'key "sph_surface"', 'normal = "soft"\n': 'key "normal"'}.items():
+    for extra, words in [(dict(friction=0.2), 'key "friction"'), (dict(master="left"), 'key "master": no master'),
+                         (dict(corner="study"), 'key "corner"'), (dict(sph_mass="carried"), 'key "sph_mass"'),
+                         (dict(sph_surface="disks"), 'key "sph_surface"'), (dict(normal="soft"), 'key "normal"')]:
         with pytest.raises(SceneError, match=words):
-            two_bodies(sph, other, contact=PENALTY.replace('normal = "penalty"\n', "") + extra
-                       if extra.startswith("normal") else PENALTY + extra)
+            two_bodies(sph, other, contact=dict(PENALTY, **extra))
     s = Solver(two_bodies(sph, other), device="cpu")
     assert not s.contact.penalty_on and not hasattr(s.contact, "stiffness")

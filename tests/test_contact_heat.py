@@ -8,11 +8,12 @@ conduction substeps each.
 import numpy as np
 import pytest
 
-from contact_heat_scenes import DX, T1, T2, T_END, analytic, elements, run_pair, scene, scene_text  # noqa: F401
+import warp_impact as wi
+from contact_heat_scenes import DX, T1, T2, T_END, analytic, elements, pair, run_pair, scene  # noqa: F401
 from roundoff import same_history, same_totals
 from warp_impact.contact import heat_on
 from warp_impact.kernels import sph as ks
-from warp_impact.scene import SceneError, parse_scene_text
+from warp_impact.scene import SceneError
 from warp_impact.solver import Solver
 
 
@@ -114,14 +115,13 @@ def test_rate_matrix_with_contact(methods, device):
 def test_heat_key_validation_and_defaults():
     """`heat` is "perfect" or "none"; "perfect" needs conduction in both materials; the default is perfect
     exactly when both conduct."""
-    pair = '[[contact]]\nbodies = ["a", "b"]\nheat = "{}"\n'
     with pytest.raises(SceneError, match=r'\[\[contact\]\] #0: key "heat": expected one of "perfect", "none"'):
-        parse_scene_text(scene_text("sph", "sph") + pair.format("ideal"), "<t>")
+        scene("sph", "sph", heat="ideal")
     with pytest.raises(SceneError, match=r'key "heat": expected "none", or "perfect" with \[physics\] thermal'):
-        parse_scene_text(scene_text("sph", "sph", thermal="false") + pair.format("perfect"), "<t>")
+        scene("sph", "sph", thermal=False, heat="perfect")
     with pytest.raises(SceneError, match='key "heat"'):
-        parse_scene_text(scene_text("sph", "wilkins", k_b=0.0) + pair.format("perfect"), "<t>")
-    for kw, want in (({}, True), ({"k_b": 0.0}, False), ({"heat": "none"}, False), ({"thermal": "false"}, False)):
+        scene("sph", "wilkins", k_b=0.0, heat="perfect")
+    for kw, want in (({}, True), ({"k_b": 0.0}, False), ({"heat": "none"}, False), ({"thermal": False}, False)):
         sc = scene("sph", "wilkins", **kw)
         from warp_impact.contact import resolve_pairs
         (c,) = resolve_pairs(sc).values()
@@ -138,9 +138,9 @@ def test_restart_with_heat_across_contact_is_bit_for_bit(tmp_path, monkeypatch, 
     from warp_impact.cli import main
 
     path = tmp_path / "pair.toml"
-    text = scene_text("sph", "wilkins", n=12).replace("end_time = 1e-8", "end_time = 1.2e-9")
     # both bodies slide along y together (2.4 spacings by the end), so the pairs' grid moves
-    path.write_text(text.replace("temperature = ", "velocity = [0.0, 2000.0]\ntemperature = "))
+    sc = pair("sph", "wilkins", n=12).scene(end_time=1.2e-9)
+    path.write_text(sc.set("body.a.velocity=[0.0, 2000.0]", "body.b.velocity=[0.0, 2000.0]").to_toml())
     args = [str(path), "--set", "output.history_every=0.1e-9", "--checkpoint-every", "0.3e-9", "--quiet",
             "--device", device]
     a, b = tmp_path / "a", tmp_path / "b"
@@ -157,38 +157,18 @@ def test_restart_with_heat_across_contact_is_bit_for_bit(tmp_path, monkeypatch, 
     assert same_history((a / "history.csv").read_text(), (b / "history.csv").read_text(), device)
 
 
-IMPACT = """
-[scene]
-name = "hot_particle_on_block"
-geometry = "plane_strain"
-end_time = 4e-9
-precision = "float64"
-device = "cpu"
-[physics]
-thermal = true
-[[material]]
-name = "steel"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = { type = "linear", bulk_modulus = 160.0e9 }
-strength = { type = "perfectly_plastic", yield_stress = 0.5e9 }
-thermal = { specific_heat = 500.0, conductivity = 4.7e4 }
-[[body]]
-name = "particle"
-material = "steel"
-method = "sph"
-shape = { type = "disk", center = [4.0e-6, 0.0], radius = 4.0e-6 }
-spacing = 1.0e-6
-velocity = [-400.0, 0.0]
-temperature = 900.0
-[[body]]
-name = "block"
-material = "steel"
-method = "{method}"
-shape = { type = "rectangle", origin = [-8.0e-6, -10.0e-6], size = [8.0e-6, 20.0e-6] }
-spacing = 1.0e-6
-temperature = 300.0
-"""
+def impact(method, heat):
+    """A hot SPH steel particle hitting a cold steel block (method) at 400 m/s; heat: the contact's heat key."""
+    s = wi.Scene("hot_particle_on_block", geometry="plane_strain", end_time=4e-9, precision="float64", device="cpu")
+    s.physics(thermal=True)
+    s.material("steel", density=7800.0, shear_modulus=80.0e9, eos={"type": "linear", "bulk_modulus": 160.0e9},
+               strength={"type": "perfectly_plastic", "yield_stress": 0.5e9},
+               thermal={"specific_heat": 500.0, "conductivity": 4.7e4})
+    s.body("particle", material="steel", method="sph", spacing=1.0e-6, velocity=[-400.0, 0.0], temperature=900.0,
+           shape={"type": "disk", "center": [4.0e-6, 0.0], "radius": 4.0e-6})
+    s.body("block", material="steel", method=method, spacing=1.0e-6, temperature=300.0,
+           shape={"type": "rectangle", "origin": [-8.0e-6, -10.0e-6], "size": [8.0e-6, 20.0e-6]})
+    return s.contact(["particle", "block"], heat=heat)
 
 
 @pytest.mark.parametrize("method", ["wilkins", "sph"])
@@ -201,8 +181,7 @@ def test_exchange_across_an_impact_moves_only_heat(method, device):
     facets in thermal contact at the end)."""
     runs = {}
     for heat in ("perfect", "none"):
-        text = IMPACT.replace("{method}", method) + f'[[contact]]\nbodies = ["particle", "block"]\nheat = "{heat}"\n'
-        s = Solver(parse_scene_text(text, "<impact>"), device)
+        s = Solver(impact(method, heat).resolved(), device)
         s.prime()
         s.advance_to(4e-9)
         tot = s.body_totals()

@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from contact_scenes import bars, rect, scene_text
+import warp_impact as wi
+from contact_scenes import bars, rect, steel_scene
 from sph_scenes import block_scene
 from warp_impact.metrics import Snapshot, coating_metrics, impact_normal, snapshot
 from warp_impact.runner import run_scene
-from warp_impact.scene import load_scene, parse_scene_text
+from warp_impact.scene import load_scene
 
 
 def run_with_metrics(scene, tmp_path, device, particle, substrate=None):
@@ -65,13 +66,11 @@ def test_taylor_bar_flattening_is_its_radius_ratio(tmp_path, device):
 def test_a_pair_of_identical_bars_gives_the_wall_metrics(tmp_path, device):
     """Two identical plastic SPH bars closing at 2 x 20 m/s are, by symmetry, each a bar on a rigid wall at the
     impact plane (README: contact, same numbers to round-off): the substrate metrics must see that."""
-    plastic, k = '{ type = "perfectly_plastic", yield_stress = 0.3e9 }', 2.0 / 3.0 * 80e9  # Poisson's ratio 0
+    plastic, k = {"type": "perfectly_plastic", "yield_stress": 0.3e9}, 2.0 / 3.0 * 80e9  # Poisson's ratio 0
     pair = bars("sph", "sph", length=2e-3, spacing=0.125e-3, bulk=k, strength=plastic)
-    wall = parse_scene_text(scene_text([dict(name="right", method="sph", shape=rect(0.0, 0.0, 2e-3, 1e-3),
-                                             spacing=0.125e-3, velocity=(-20.0, 0.0))],
-                                       end_time=pair.scene.end_time, bulk=k, strength=plastic,
-                                       extra='[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0]\n'
-                                             'normal = [1.0, 0.0]\n'), "<bar on a wall>")
+    wall = steel_scene([dict(name="right", method="sph", shape=rect(0.0, 0.0, 2e-3, 1e-3), spacing=0.125e-3,
+                             velocity=(-20.0, 0.0))], end_time=pair.scene.end_time, bulk=k, strength=plastic)
+    wall = wall.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0]).resolved()
     _, mp = run_with_metrics(pair, tmp_path / "pair", device, "right", "left")
     _, mw = run_with_metrics(wall, tmp_path / "wall", device, "right")
     assert mp["rebound_velocity"] == pytest.approx(2.0 * mw["rebound_velocity"], rel=1e-9)  # relative velocity
@@ -84,28 +83,17 @@ def test_a_pair_of_identical_bars_gives_the_wall_metrics(tmp_path, device):
     assert mp["peak_temperature_substrate"] == 293.0 and math.isnan(mw["peak_temperature_substrate"])
 
 
-TWO_BODIES = """
-[scene]
-name = "pair"
-geometry = "plane_strain"
-end_time = 1e-9
-precision = "float64"
-[[material]]
-library = "copper_ofhc"
-[[body]]
-name = "p"
-material = "copper_ofhc"
-method = "sph"
-shape = { type = "rectangle", origin = [0.0, -2e-6], size = [4e-6, 4e-6] }
-spacing = 1e-6
-velocity = [-100.0, 0.0]
-[[body]]
-name = "s"
-material = "copper_ofhc"
-method = "sph"
-shape = { type = "rectangle", origin = [-10e-6, -10e-6], size = [10e-6, 20e-6] }
-spacing = 1e-6
-"""
+def copper_pair(axisymmetric=False):
+    """A copper particle "p" (4 x 4 um, moving at -100 m/s along x) and a copper substrate "s" beside it (SPH)."""
+    y0 = 0.0 if axisymmetric else None
+    s = wi.Scene("pair", geometry="axisymmetric" if axisymmetric else "plane_strain", end_time=1e-9,
+                 precision="float64")
+    s.material(library="copper_ofhc")
+    s.body("p", material="copper_ofhc", method="sph", shape=rect(0.0, -2e-6 if y0 is None else y0, 4e-6, 4e-6),
+           spacing=1e-6, velocity=[-100.0, 0.0 if y0 is None else 50.0])
+    s.body("s", material="copper_ofhc", method="sph", shape=rect(-10e-6, -10e-6 if y0 is None else y0, 10e-6, 20e-6),
+           spacing=1e-6)
+    return s
 
 
 def lattice(x0, x1, y0, y1, s):
@@ -123,7 +111,7 @@ def snap(p, sub, tp, ts, vp, vs):
 def test_substrate_metrics_of_a_constructed_crater():
     """Unit spacing (lengths in um, scaled below): a 4 x 4 particle flattened to 8 x 2 in a crater of depth d."""
     s, d = 1.0, 0.7
-    scene = parse_scene_text(TWO_BODIES, "<pair>")
+    scene = copper_pair().resolved()
     sub0 = lattice(-10, 0, -10, 10, s)
     p0 = lattice(0, 4, -2, 2, s)
     start = snap(p0, sub0, np.full(len(p0), 300.0), np.full(len(sub0), 300.0), [-100.0, 0.0], [0.0, 0.0])
@@ -155,12 +143,10 @@ def test_substrate_metrics_of_a_constructed_crater():
 
 
 def test_impact_normal():
-    pair = parse_scene_text(TWO_BODIES, "<pair>")
+    pair = copper_pair().resolved()
     assert impact_normal(pair, "p", "s").tolist() == [1.0, 0.0]  # from the substrate into the particle's side
     with pytest.raises(ValueError, match="no rigid_wall"):
         impact_normal(pair, "p", None)
-    axi = parse_scene_text(TWO_BODIES.replace("plane_strain", "axisymmetric").replace("-2e-6]", "0.0]")
-                           .replace("[-10e-6, -10e-6]", "[-10e-6, 0.0]").replace("[-100.0, 0.0]", "[-100.0, 50.0]"),
-                           "<axi>")
+    axi = copper_pair(axisymmetric=True).resolved()
     with pytest.raises(ValueError, match="along the axis"):
         impact_normal(axi, "p", "s")

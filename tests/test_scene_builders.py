@@ -1,0 +1,295 @@
+"""The test scene builders (tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py, test_metrics.py,
+test_contact_heat.py) build, through warp_impact.Scene, exactly the scenes of the TOML text templates they
+replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py) and its
+builder resolve to equal frozen scenes, field by field, over the parameters the tests use."""
+
+import dataclasses
+
+import pytest
+
+import contact_heat_scenes as chs
+import contact_scenes as cs
+import sph_scenes as ss
+from test_contact_heat import impact
+from test_metrics import copper_pair
+from warp_impact.scene import parse_scene_text
+
+
+def same(built, text):
+    """The builder's scene and the template's, alike in every field but the source that names them."""
+    old = parse_scene_text(text, "<template>")
+    new = built.resolved() if hasattr(built, "resolved") else built
+    for f in dataclasses.fields(old):
+        if f.name != "source":
+            assert getattr(new, f.name) == getattr(old, f.name), f.name
+    return True
+
+
+def toml_inline(d):
+    """A dict as a TOML inline table (the templates took strength / shape as TOML text)."""
+    import warp_impact.api as api
+
+    return api._toml_value(d)
+
+
+# ---------------------------------------------------------------- tests/sph_scenes.py: block (BLOCK, WALL)
+
+def block_text(geometry="plane_strain", precision="float64", lx=4e-3, ly=2e-3, ox=0.0, oy=0.0, spacing=0.25e-3,
+               vx=0.0, end_time=1e-6, strength='{ type = "elastic" }', walls=(), name="block", method="sph",
+               mesh="quad"):
+    text = ss.BLOCK.format(name=name, geometry=geometry, end_time=end_time, precision=precision, strength=strength,
+                           method=method, mesh=mesh,
+                           ox=ox, oy=oy, lx=lx, ly=ly, spacing=spacing, vx=vx, contact="auto" if walls else "off")
+    for (px, py, nx, ny) in walls:
+        text += ss.WALL.format(px=px, py=py, nx=nx, ny=ny)
+    return text
+
+
+H = 2e-3
+BLOCKS = [
+    {}, {"method": "wilkins"}, {"geometry": "axisymmetric"}, {"lx": 2e-3, "ly": 1e-3, "spacing": 0.25e-3},
+    {"lx": 40e-3, "ly": H, "vx": -1.0, "end_time": 6e-6,
+     "walls": [(0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, H, 0.0, -1.0)]},
+    {"method": "wilkins", "mesh": "triangle", "oy": 1e-3, "precision": "float32"},
+    {"method": "wilkins", "vx": -50.0, "walls": [(0.0, 0.0, 1.0, 0.0)], "end_time": 1e-6},
+    {"strength": {"type": "perfectly_plastic", "yield_stress": 0.5e9}, "name": "plastic", "mesh": "polygon"},
+]
+
+
+@pytest.mark.parametrize("kw", BLOCKS)
+def test_block_is_the_block_template(kw):
+    text_kw = dict(kw, strength=toml_inline(kw["strength"])) if "strength" in kw else kw
+    assert same(ss.block(**kw), block_text(**text_kw))
+
+
+# ---------------------------------------------------------------- tests/contact_scenes.py (retired template)
+
+CS_HEAD = """
+[scene]
+name = "{name}"
+geometry = "{geometry}"
+end_time = {end_time}
+precision = "{precision}"
+device = "cpu"
+cfl = 0.3
+
+[physics]
+strength = true
+contact = "{contact_mode}"
+
+[output]
+dir = "out/test"
+
+[[material]]
+name = "steel"
+source = "round numbers of a steel, for tests"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = {{ type = "linear", bulk_modulus = {bulk} }}
+strength = {strength}
+"""
+
+CS_BODY = """
+[[body]]
+name = "{name}"
+material = "steel"
+method = "{method}"
+mesh = "{mesh}"
+shape = {shape}
+spacing = {spacing}
+velocity = [{vx}, {vy}]
+"""
+
+
+
+def rect(ox, oy, lx, ly):
+    return f"{{ type = \"rectangle\", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}"
+
+
+def scene_text(bodies, geometry="plane_strain", precision="float64", end_time=1e-6,
+               strength='{ type = "elastic" }', extra="", name="pair", bulk=160e9, contact_mode="auto"):
+    """TOML of a scene with the given bodies: dicts with name, method, shape (a TOML inline table), spacing
+    and optionally velocity and mesh."""
+    text = CS_HEAD.format(name=name, geometry=geometry, end_time=end_time, precision=precision, strength=strength,
+                       bulk=bulk, contact_mode=contact_mode)
+    for d in bodies:
+        vx, vy = d.get("velocity", (0.0, 0.0))
+        text += CS_BODY.format(name=d["name"], method=d["method"], mesh=d.get("mesh", "quad"), shape=d["shape"],
+                            spacing=d["spacing"], vx=vx, vy=vy)
+    return text + extra
+
+
+def cs_body(d):
+    return dict(d, shape=toml_inline(d["shape"]))
+
+
+def cs_contact(c):
+    return "".join("[[contact]]\n" + "".join(f"{k} = {toml_inline(v)}\n" for k, v in e.items())
+                   for e in ([c] if isinstance(c, dict) else c))
+
+
+A = dict(name="left", method="wilkins", shape=cs.rect(-1e-3, 0, 1e-3, 1e-3), spacing=0.25e-3, velocity=(1, 0))
+B = dict(name="right", method="sph", mesh="triangle", shape={"type": "disk", "center": [5e-3, 0.0], "radius": 1e-3},
+         spacing=0.25e-3)
+PAIRS = [
+    ([A, B], {}, ()),
+    ([A, B], {"geometry": "axisymmetric", "end_time": 0.5e-6,
+              "strength": {"type": "perfectly_plastic", "yield_stress": 0.3e9}}, [dict(bodies=["left", "right"])]),
+    ([A, B], {"bulk": 80e9 * 2 / 3, "precision": "float32", "contact_mode": "on"},
+     dict(bodies=["left", "right"], master="right", friction=0.2, corner="johnson")),
+    ([A], {"name": "one"}, ()),
+]
+
+
+@pytest.mark.parametrize("bodies,kw,contacts", PAIRS)
+def test_steel_scene_is_the_contact_template(bodies, kw, contacts):
+    text_kw = dict(kw, strength=toml_inline(kw["strength"])) if "strength" in kw else kw
+    text = scene_text([cs_body(b) for b in bodies], extra=cs_contact(contacts), **text_kw)
+    assert same(cs.steel_scene(bodies, contacts=contacts, **kw), text)
+
+
+def test_bars_are_the_template_bars():
+    sc = cs.bars("sph", "wilkins", bulk=80e9 * 2 / 3, spacing=0.0625e-3, length=8e-3, width=0.5e-3)
+    c_p = ((80e9 * 2 / 3 + 4.0 / 3.0 * 80e9) / 7800.0) ** 0.5
+    a = dict(name="left", method="sph", shape=rect(-8e-3, 0.0, 8e-3, 0.5e-3), spacing=0.0625e-3, velocity=(20.0, 0.0))
+    b = dict(name="right", method="wilkins", shape=rect(0.0, 0.0, 8e-3, 0.5e-3), spacing=0.0625e-3,
+             velocity=(-20.0, 0.0))
+    assert same(sc, scene_text([a, b], end_time=2.6 * 8e-3 / c_p, bulk=80e9 * 2 / 3))
+
+
+# ---------------------------------------------------------------- tests/contact_heat_scenes.py (retired template)
+
+DX, MATS, T1, T2 = chs.DX, chs.MATS, chs.T1, chs.T2
+
+CH_HEAD = """
+[scene]
+name = "contact_heat"
+geometry = "{geometry}"
+end_time = 1e-8
+precision = "{precision}"
+device = "cpu"
+[physics]
+thermal = {thermal}
+contact = "on"
+"""
+CH_MAT = """
+[[material]]
+name = "{name}"
+density = {rho}
+shear_modulus = {g}
+eos = {{ type = "linear", bulk_modulus = {kb} }}
+strength = {{ type = "elastic" }}
+thermal = {{ specific_heat = {cp}, conductivity = {k} }}
+"""
+CH_BODY = """
+[[body]]
+name = "{name}"
+material = "{name}"
+method = "{method}"
+mesh = "{mesh}"
+shape = {{ type = "rectangle", origin = [{ox}, 0.0], size = [{lx}, {ly}] }}
+spacing = {dx}
+temperature = {t}
+"""
+
+
+
+def ch_text(method_a, method_b, geometry="plane_strain", precision="float64", n=48, ny=4, heat="",
+            thermal="true", gap=0.0, k_b=None, dx=DX, dx_b=None, mesh="quad"):
+    text = CH_HEAD.format(geometry=geometry, precision=precision, thermal=thermal)
+    for name in "ab":
+        rho, cp, k, kb, g = MATS[name]
+        text += CH_MAT.format(name=name, rho=rho, cp=cp, k=k if name == "a" or k_b is None else k_b, kb=kb, g=g)
+    text += CH_BODY.format(name="a", method=method_a, mesh=mesh, ox=-n * dx, lx=n * dx, ly=ny * dx, dx=dx, t=T1)
+    text += CH_BODY.format(name="b", method=method_b, mesh=mesh, ox=gap, lx=n * dx, ly=ny * dx, dx=dx_b or dx,
+                           t=T2)
+    if heat:
+        text += f'[[contact]]\nbodies = ["a", "b"]\nheat = "{heat}"\n'
+    return text
+
+
+HEAT_PAIRS = [
+    (("sph", "wilkins"), {}), (("sph", "sph"), {"thermal": False, "heat": "none"}),
+    (("wilkins", "wilkins"), {"geometry": "axisymmetric", "n": 8, "gap": 0.5e-6, "k_b": 0.0}),
+    (("sph", "wilkins"), {"precision": "float32", "dx_b": 0.5e-6, "mesh": "triangle", "heat": "perfect", "ny": 6}),
+]
+
+
+@pytest.mark.parametrize("methods,kw", HEAT_PAIRS)
+def test_contact_heat_pair_is_the_template(methods, kw):
+    text_kw = dict(kw, thermal="false") if kw.get("thermal") is False else kw
+    assert same(chs.pair(*methods, **kw), ch_text(*methods, **text_kw))
+
+
+# ---------------------------------------------------------------- tests/test_metrics.py, test_contact_heat.py
+
+TWO_BODIES = """
+[scene]
+name = "pair"
+geometry = "plane_strain"
+end_time = 1e-9
+precision = "float64"
+[[material]]
+library = "copper_ofhc"
+[[body]]
+name = "p"
+material = "copper_ofhc"
+method = "sph"
+shape = { type = "rectangle", origin = [0.0, -2e-6], size = [4e-6, 4e-6] }
+spacing = 1e-6
+velocity = [-100.0, 0.0]
+[[body]]
+name = "s"
+material = "copper_ofhc"
+method = "sph"
+shape = { type = "rectangle", origin = [-10e-6, -10e-6], size = [10e-6, 20e-6] }
+spacing = 1e-6
+"""
+
+
+def test_copper_pair_is_the_template():
+    assert same(copper_pair(), TWO_BODIES)
+    axi = (TWO_BODIES.replace("plane_strain", "axisymmetric").replace("-2e-6]", "0.0]")
+           .replace("[-10e-6, -10e-6]", "[-10e-6, 0.0]").replace("[-100.0, 0.0]", "[-100.0, 50.0]"))
+    assert same(copper_pair(axisymmetric=True), axi)
+
+
+IMPACT = """
+[scene]
+name = "hot_particle_on_block"
+geometry = "plane_strain"
+end_time = 4e-9
+precision = "float64"
+device = "cpu"
+[physics]
+thermal = true
+[[material]]
+name = "steel"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = { type = "linear", bulk_modulus = 160.0e9 }
+strength = { type = "perfectly_plastic", yield_stress = 0.5e9 }
+thermal = { specific_heat = 500.0, conductivity = 4.7e4 }
+[[body]]
+name = "particle"
+material = "steel"
+method = "sph"
+shape = { type = "disk", center = [4.0e-6, 0.0], radius = 4.0e-6 }
+spacing = 1.0e-6
+velocity = [-400.0, 0.0]
+temperature = 900.0
+[[body]]
+name = "block"
+material = "steel"
+method = "{method}"
+shape = { type = "rectangle", origin = [-8.0e-6, -10.0e-6], size = [8.0e-6, 20.0e-6] }
+spacing = 1.0e-6
+temperature = 300.0
+"""
+
+
+@pytest.mark.parametrize("method", ["wilkins", "sph"])
+@pytest.mark.parametrize("heat", ["perfect", "none"])
+def test_impact_is_the_template(method, heat):
+    text = IMPACT.replace("{method}", method) + f'[[contact]]\nbodies = ["particle", "block"]\nheat = "{heat}"\n'
+    assert same(impact(method, heat), text)
