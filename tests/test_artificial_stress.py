@@ -22,22 +22,21 @@ import numpy as np
 import pytest
 import warp as wp
 
-from sph_scenes import BLOCK
+from sph_scenes import block
 from warp_impact.kernels import sph as ks
-from warp_impact.scene import parse_scene_text
 from warp_impact.solver import Solver
 
 EPS = 0.3
 GEOMETRIES = ["plane_strain", "axisymmetric"]
 
 
-def scene(eps=EPS, geometry="plane_strain", lx=2e-3, ly=1e-3, oy=0.0, spacing=0.125e-3):
-    text = BLOCK.format(name="art_stress", geometry=geometry, end_time=1e-3, precision="float64",
-                        strength='{ type = "elastic" }', method="sph", mesh="quad", ox=0.0, oy=oy, lx=lx, ly=ly,
-                        spacing=spacing, vx=0.0, contact="off")
-    if eps:
-        text += f"\n[numerics]\nartificial_stress = {eps}\n"
-    return parse_scene_text(text, "<artificial stress>")
+def builder(eps=EPS, geometry="plane_strain", lx=2e-3, ly=1e-3, oy=0.0, spacing=0.125e-3):
+    s = block(name="art_stress", geometry=geometry, end_time=1e-3, oy=oy, lx=lx, ly=ly, spacing=spacing)
+    return s.numerics(artificial_stress=eps) if eps else s
+
+
+def scene(*args, **kw):
+    return builder(*args, **kw).resolved()
 
 
 def jittered(geometry, device, seed, eps=EPS):

@@ -293,3 +293,35 @@ temperature = 300.0
 def test_impact_is_the_template(method, heat):
     text = IMPACT.replace("{method}", method) + f'[[contact]]\nbodies = ["particle", "block"]\nheat = "{heat}"\n'
     assert same(impact(method, heat), text)
+
+
+# ---------------------------------------------------------------- test_artificial_stress.py, hard/test_sph_energy.py
+
+@pytest.mark.parametrize("eps,geometry,oy", [(0.3, "plane_strain", 0.0), (0.0, "axisymmetric", 1e-3)])
+def test_artificial_stress_block_is_the_template(eps, geometry, oy):
+    from test_artificial_stress import builder
+
+    text = ss.BLOCK.format(name="art_stress", geometry=geometry, end_time=1e-3, precision="float64",
+                           strength='{ type = "elastic" }', method="sph", mesh="quad", ox=0.0, oy=oy, lx=2e-3,
+                           ly=1e-3, spacing=0.125e-3, vx=0.0, contact="off")
+    if eps:
+        text += f"\n[numerics]\nartificial_stress = {eps}\n"
+    assert same(builder(eps, geometry, oy=oy), text)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_viscous_block_is_the_template(precision):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent / "hard"))
+    try:
+        from test_sph_energy import visc_scene
+    finally:
+        sys.path.pop(0)
+    text = ss.BLOCK.format(name="visc", geometry="plane_strain", end_time=1e-6, precision=precision,
+                           strength='{ type = "elastic" }', method="sph", mesh="quad", ox=0.0, oy=0.0, lx=2e-3,
+                           ly=1e-3, spacing=0.125e-3, vx=50.0, contact="off")
+    text = text.replace("bulk_modulus = 160.0e9", "bulk_modulus = 1.0").replace("shear_modulus = 80.0e9",
+                                                                                 "shear_modulus = 0.0")
+    assert same(visc_scene(precision), text.replace("strength = true", "strength = false"))

@@ -76,7 +76,7 @@ def test_patch_uniform_velocity_gradient(geometry, kind, device):
 def test_patch_uniform_stress_balances_interior_nodes(geometry, kind, device):
     """A uniform stress (hydrostatic in axisymmetry, where only that is an equilibrium) leaves interior nodes
     without force; the axial forces of the whole body sum to zero."""
-    s = mesh_solver(geometry, device, kind, strength='{ type = "elastic" }')
+    s = mesh_solver(geometry, device, kind, strength={"type": "elastic"})
     m = s.mesh
     nc = m.n_cells
     dev = np.zeros((nc, 3)) if geometry == "axisymmetric" else np.tile([2e8, -1e8, 0.5e8], (nc, 1))
@@ -97,7 +97,7 @@ def test_patch_uniform_stress_balances_interior_nodes(geometry, kind, device):
 
 def test_quad_mesh_is_hemp(device):
     """On quadrilaterals the strain rate and corner forces are Wilkins' (1964) HEMP formulas."""
-    s = mesh_solver("plane_strain", device, "quad", strength='{ type = "elastic" }')
+    s = mesh_solver("plane_strain", device, "quad", strength={"type": "elastic"})
     m = s.mesh
     rng = np.random.default_rng(5)
     x = m.x.numpy() + rng.uniform(-0.2, 0.2, (m.n_nodes, 2)) * 0.25e-3

@@ -24,9 +24,8 @@ import numpy as np
 import pytest
 
 from hard_scenes import mesh_scene, strip, write_mesh
-from sph_scenes import BLOCK
+from sph_scenes import block
 from warp_impact.kernels import sph as ks
-from warp_impact.scene import parse_scene_text
 from warp_impact.solver import Solver
 
 SIDE = 0.25e-3
@@ -66,14 +65,15 @@ def test_corrected_inverse_is_continuous_across_the_guard(tmp_path, device):
     assert np.allclose(bs[-1] @ t, np.eye(3), atol=1e-9)
 
 
+def visc_scene(precision):
+    """An SPH block without strength and almost without stiffness: only the artificial viscosity acts."""
+    return block(name="visc", precision=precision, lx=2e-3, ly=1e-3, spacing=0.125e-3, vx=50.0).set(
+        "material.steel.eos.bulk_modulus=1.0", "material.steel.shear_modulus=0.0", "physics.strength=false")
+
+
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_viscous_heat_equals_the_kinetic_energy_removed(device, precision):
-    text = BLOCK.format(name="visc", geometry="plane_strain", end_time=1e-6, precision=precision,
-                        strength='{ type = "elastic" }', method="sph", mesh="quad", ox=0.0, oy=0.0, lx=2e-3,
-                        ly=1e-3, spacing=0.125e-3, vx=50.0, contact="off")
-    text = text.replace("bulk_modulus = 160.0e9", "bulk_modulus = 1.0").replace("shear_modulus = 80.0e9",
-                                                                                 "shear_modulus = 0.0")
-    s = Solver(parse_scene_text(text.replace("strength = true", "strength = false"), "<visc>"), device)
+    s = Solver(visc_scene(precision).resolved(), device)
     rng = np.random.default_rng(4)
     s.p.v.assign(s.p.v.numpy() + rng.normal(0.0, 50.0, (s.p.n, 2)))  # vx = 50 sets the first step
     s.prime()
