@@ -406,7 +406,7 @@ def deepest_penetration(s):
     return depth
 
 
-def pair_scene(kind, method_a, method_b, precision, contact=""):
+def pair_scene(kind, method_a, method_b, precision, contact=()):
     from contact_scenes import rect, two_bodies
 
     sp = 0.125e-3
@@ -417,7 +417,7 @@ def pair_scene(kind, method_a, method_b, precision, contact=""):
         end = 20e-6
     else:  # a diamond falling corner-first at 100 m/s
         a = dict(name="a", method=method_a, mesh="triangle", spacing=sp, velocity=(0.0, -100.0),
-                 shape='{ type = "polygon", vertices = [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]] }')
+                 shape={"type": "polygon", "vertices": [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]]})
         end = 3e-6
     b = dict(name="b", method=method_b, shape=rect(-2e-3 if kind == "corner" else -1e-3, -1e-3, 8e-3 if kind ==
              "grazing" else 4e-3, 1e-3), spacing=sp)
@@ -464,7 +464,7 @@ def test_grazing_sph_block_slides_on_a_smooth_sph_surface(device, surface, preci
     Wilkins surface it ends at +0.2); momentum conserved to round-off. Measured (float64, this CPU): smooth
     -0.10 % and v_y -0.06 m/s (spacing 0.25 / 0.125 / 0.0625 mm: -0.20 / -0.10 / -0.052 %, the first touch's
     O(spacing) loss); disks -1.31 % and +15.6 m/s (-1.74 / -1.31 / -0.92 %)."""
-    contact = f'[[contact]]\nbodies = ["a", "b"]\nsph_surface = "{surface}"\n'
+    contact = dict(bodies=["a", "b"], sph_surface=surface)
     sc, sp = pair_scene("grazing", "sph", "sph", precision, contact=contact)
     s = Solver(sc, device)
     t0 = s.body_totals()
