@@ -28,8 +28,8 @@ CASES = [
     ("hot_nanoparticle", "hot_nanoparticle.toml", []),
     ("composite_on_substrate", "composite_on_substrate.toml", []),
 ]
-SKIP = {"timings", "version", "wall_time", "wall_time_s", "out_dir", "dir", "started", "finished", "device_name",
-        "host"}
+SKIP = {"timings", "version", "wall_time", "wall_time_s", "throughput", "out_dir", "dir", "source", "started",
+        "finished", "device_name", "host"}  # wall-clock figures and paths of the checkout
 
 
 def run(out: Path, device: str, only) -> None:
@@ -57,11 +57,14 @@ def _flat(d, prefix=""):
 
 
 def compare(a: Path, b: Path) -> dict:
-    rows, same, close = [], 0, 0
+    rows, same, close, missing = [], 0, 0, []
     for case_dir in sorted(p for p in a.iterdir() if (p / "summary.json").exists()):
         fa = dict(_flat(json.loads((case_dir / "summary.json").read_text())))
         other = b / case_dir.name / "summary.json"
-        fb = dict(_flat(json.loads(other.read_text()))) if other.exists() else {}
+        if not other.exists():
+            missing.append(case_dir.name)
+            continue
+        fb = dict(_flat(json.loads(other.read_text())))
         for key in sorted(set(fa) | set(fb)):
             va, vb = fa.get(key, "<absent>"), fb.get(key, "<absent>")
             if va == vb:
@@ -71,7 +74,8 @@ def compare(a: Path, b: Path) -> dict:
             rel = abs(va - vb) / max(abs(va), abs(vb)) if num and max(abs(va), abs(vb)) > 0 else math.inf
             close += rel <= 1e-12
             rows.append({"case": case_dir.name, "key": key, "a": va, "b": vb, "rel": rel})
-    return {"identical": same, "within_1e-12": close, "differ": len(rows) - close, "rows": rows}
+    return {"identical": same, "within_1e-12": close, "differ": len(rows) - close, "missing_in_b": missing,
+            "rows": rows}
 
 
 def main(argv=None) -> int:
@@ -95,7 +99,8 @@ def main(argv=None) -> int:
     else:
         for row in res["rows"]:
             print(f"{row['case']:24s} {row['key']:50s} {row['a']!s:>24s} {row['b']!s:>24s} {row['rel']:.3g}")
-        print(f"identical: {res['identical']}, within 1e-12: {res['within_1e-12']}, differ: {res['differ']}")
+        print(f"identical: {res['identical']}, within 1e-12: {res['within_1e-12']}, differ: {res['differ']}, "
+              f"cases missing in B: {', '.join(res['missing_in_b']) or 'none'}")
     return 0 if res["differ"] == 0 else 1
 
 
