@@ -86,3 +86,22 @@ def test_every_array_is_model_state_or_scratch():
         named = st.MODEL_ARRAYS[kind] + st.STATE_ARRAYS[kind] + st.SCRATCH_ARRAYS[kind]
         assert sorted(named) == sorted(set(named)), f"{kind.__name__}: an array named twice"
         assert set(named) == arrays, f"{kind.__name__}: {sorted(arrays ^ set(named))}"
+
+
+def test_the_contact_stage_says_what_it_adds_to_the_summary(device, tmp_path):
+    """Two bars in contact: the step holds the contact stages in their place, and summary.json's "contacts"
+    (filled by the contact stage) names the pair and its rules."""
+    import json
+
+    from contact_scenes import bars
+    from warp_impact.runner import run_scene
+
+    sc = bars("sph", "wilkins", end_time=2e-8)
+    s = Solver(sc, device=device)
+    names = [st.name for st in s.stages]
+    assert names.index("sph_effective_masses") < names.index("choose_dt") < names.index("contact_passes") \
+        < names.index("commit_dt") and "contact_penalty" not in names
+    run_scene(sc, tmp_path / "run", device=device, progress=False)
+    contacts = json.loads((tmp_path / "run" / "summary.json").read_text())["contacts"]
+    assert [sorted(c["bodies"]) for c in contacts] == [sorted(b.name for b in sc.bodies)]
+    assert contacts[0]["normal"] == "kinematic"

@@ -285,10 +285,12 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
                      "subzonal_pressure": nu.subzonal_pressure,
                      "conduction": {"type": "explicit_subcycled", "max_substeps": int(nu.conduction_substeps),
                                     "on": bool(solver.features.conduction)}},
-        "contacts": solver.contact.describe(scene) if solver.contact else [],
+        "contacts": [],  # the contact stage fills it (its summary())
         "bodies": bodies,
         "version": {"warp_impact": __version__, "warp": wp.config.version},
     }
+    for stage in getattr(solver, "stages", ()):  # what each stage adds (a batch's scene view has none)
+        summary.update(stage.summary())
     if error:
         summary["error"] = error
     if scene_dict is not None:

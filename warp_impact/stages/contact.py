@@ -33,4 +33,5 @@ class Passes(Penalty):
         self.s.contact.launch()
 
     def summary(self) -> dict:
+        """summary.json "contacts": the pairs and their rules."""
         return {"contacts": self.s.contact.describe(self.s.scene)}
