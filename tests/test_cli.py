@@ -118,3 +118,21 @@ def test_the_source_tree_is_the_installed_package():
     help_text = subprocess.run([sys.executable, "-m", "warp_impact", "--help"], cwd=root, capture_output=True,
                                text=True, env={**os.environ, "PYTHONWARNINGS": "ignore"}, check=True).stdout
     assert "{run,validate,sweep}" in help_text
+
+
+def test_every_package_of_the_source_tree_is_installed():
+    """pyproject's package list names every package folder of warp_impact (a folder left out is missing
+    from the wheel: a clean install then fails to import it)."""
+    import os
+    from pathlib import Path
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(Path(d).relative_to(root).parts)  # kernels/ is a symlinked folder: followed
+             for d, _, files in os.walk(root / "warp_impact", followlinks=True) if "__init__.py" in files}
+    assert listed == found
