@@ -139,6 +139,9 @@ def test_run_arrays_match_the_summary(tmp_path, monkeypatch):
     assert res.out is None and res.summary["status"] == "completed" and res.summary["scene"] == "tiny"
     assert res.summary["resolved_scene"] == scene_to_dict(res.scene)
     assert math.isclose(res.history["time"][-1], 0.3e-6) and len(res.history["kinetic"]) == 201
+    # The summary's totals are float64 sums of the same elements in the kernels' order: 1e-12 relative is a
+    # round-off bound (about 60 terms of 1e-16 each); y_min is 0 (the axis of symmetry of the layout), so its
+    # bound is absolute, round-off of coordinates of 1e-3 m.
     for name, b in res.bodies.items():
         d = res.summary["bodies"][name]
         n = len(b.positions)
@@ -156,7 +159,8 @@ def test_run_arrays_match_the_summary(tmp_path, monkeypatch):
     assert len(bar.pressure) == len(bar.positions) == 32 and bar.cell_start is None
     assert len(block.positions) == 5 * 7 and len(block.pressure) == len(block.plastic_strain) == 4 * 6
     assert block.cell_start[-1] == len(block.cell_nodes) == 4 * 24 and block.cell_nodes.max() == 34
-    assert bar.plastic_strain.max() > 0 and bar.temperature.max() > 400.0  # impact heats the bar
+    # physics: the plastic work of the impact heats the bar above its initial 400 K
+    assert bar.plastic_strain.max() > 0 and bar.temperature.max() > 400.0
 
 
 @pytest.mark.cpu_only
@@ -169,6 +173,7 @@ def test_run_into_a_folder_without_temperature(tmp_path):
     assert res.out == tmp_path / "r"
     assert {"summary.json", "history.csv", "frames.vtkhdf"} <= set(os.listdir(tmp_path / "r"))
     assert res.bodies["bar"].temperature is None and res.bodies["block"].temperature is None
+    # physics: the impact only slows the bar (no particle faster than the 50 m/s it came at; 1e-9 m/s: round-off)
     assert res.bodies["bar"].velocity[:, 0].min() >= -50.0 - 1e-9
     with pytest.raises(TypeError):
         wi.run(res.scene, set=["scene.end_time=1e-7"])

@@ -237,9 +237,3 @@ def test_set_nested_paths_of_entries():
     assert s.initial[0].region.radius == 2e-4 and s.boundaries[0].type == "fixed"
     with pytest.raises(SceneError, match=r'm.toml: \[\[contact\]\] #0: unknown key "frictionn"'):
         parse_scene_text(MINIMAL, "m.toml", ["contact.0.frictionn=0.2"])
-
-
-def test_temperature_dependent_models_agree_with_the_solver():
-    from warp_impact.materials import TEMPERATURE_DEPENDENT
-
-    assert sc._T_DEPENDENT == TEMPERATURE_DEPENDENT

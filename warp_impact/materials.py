@@ -20,7 +20,6 @@ STRENGTH_CODES = {
     "tabulated_temperature": cc.STRENGTH_TABULATED_TEMPERATURE,
     "mixture": cc.STRENGTH_MIXTURE,
 }
-TEMPERATURE_DEPENDENT = {"johnson_cook", "tabulated_temperature"}
 
 
 def bulk_modulus(mat) -> float:
@@ -33,13 +32,6 @@ def bulk_modulus(mat) -> float:
 def longitudinal_speed(mat) -> float:
     """Plane-wave (P) speed sqrt((K + 4G/3) / rho0) (m/s)."""
     return float(np.sqrt((bulk_modulus(mat) + 4.0 / 3.0 * mat.shear_modulus) / mat.density))
-
-
-def temperature_dependent(scene, m) -> bool:
-    """Whether a material's yield depends on temperature (a mixture's: any component's)."""
-    if m.mixture is not None and len(m.mixture.components) > 1:
-        return any(scene.material(c).strength.type in TEMPERATURE_DEPENDENT for c in m.mixture.components)
-    return m.strength.type in TEMPERATURE_DEPENDENT
 
 
 def _fill(s, m, strength_on: bool, table_start: int):

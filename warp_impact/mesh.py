@@ -30,7 +30,8 @@ of a generated mesh (``spacing`` is the target cell size):
 :func:`check_mesh` refuses a bad mesh with a one-line :class:`MeshError` naming the body
 (file), the cell or node and its coordinates; a file whose cells are ALL clockwise is
 reoriented silently. :func:`corner_layout` builds the arrays of the Wilkins scheme (issue 3);
-:func:`face_adjacency` the cell across each face (heat conduction, kernels/thermal.py).
+:class:`warp_impact.topology.MeshTopology` holds the corner, face and boundary maps (the cell across each
+face: heat conduction, kernels/thermal.py).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from .topology import MeshTopology, corner_maps, edge_runs
 from .topology import cross as _cross
 
 __all__ = ["MeshError", "PolyMesh", "CornerLayout", "mesh_for_shape", "read_mesh", "check_mesh",
-           "corner_layout", "face_adjacency", "KINDS"]
+           "corner_layout", "KINDS"]
 
 KINDS = ("quad", "triangle", "polygon")
 _SEED = 20240607            # random diagonals of the "polygon" meshes

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import warp as wp
 
-from .materials import temperature_dependent
+from .scene import heat_conducts, temperature_dependent
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,8 @@ class Features:
 
 def features(scene) -> Features:
     used = {b.material for b in scene.bodies}
-    t_dep = any(temperature_dependent(scene, scene.material(m)) for m in used)
+    by_name = {m.name: m for m in scene.materials}
+    t_dep = any(temperature_dependent(by_name[m], by_name) for m in used)
     heating = bool(scene.physics.thermal)
     contact = scene.physics.contact
     walls = tuple(b for b in scene.boundaries if b.type == "rigid_wall") if contact != "off" else ()
@@ -47,8 +48,7 @@ def features(scene) -> Features:
         sph=any(b.method == "sph" for b in scene.bodies),
         wilkins=any(b.method == "wilkins" for b in scene.bodies),
         local=scene.scene.time_stepping == "local",
-        conduction=heating and any((scene.material(m).thermal.conductivity if scene.material(m).thermal else 0.0) > 0
-                                   for m in used),
+        conduction=heat_conducts(heating, [by_name[m] for m in used]),
         contact=contact != "off" and len(scene.bodies) > 1,
         mixture=any(scene.material(m).mixture is not None for m in used),
         art_stress=scene.numerics.artificial_stress > 0 and any(b.method == "sph" for b in scene.bodies),

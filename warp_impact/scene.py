@@ -1188,15 +1188,20 @@ def _check_axisymmetric(shape: Shape) -> None:
         raise _Bad(f"all y >= 0 {why}", [list(p) for p in shape.vertices], path=("shape", "vertices"))
 
 
-# strength models whose flow stress depends on temperature (warp_impact/materials.py: TEMPERATURE_DEPENDENT)
-_T_DEPENDENT = frozenset({"johnson_cook", "tabulated_temperature"})
+# strength models whose flow stress depends on temperature (validation and physics.features read it)
+TEMPERATURE_DEPENDENT = frozenset({"johnson_cook", "tabulated_temperature"})
 
 
-def _temperature_dependent(m: Material, materials: Mapping[str, Material]) -> bool:
+def temperature_dependent(m: Material, materials: Mapping[str, Material]) -> bool:
     """Whether a material's yield depends on temperature (a mixture's: any component's)."""
     if m.mixture is not None and len(m.mixture.components) > 1:
-        return any(materials[c].strength.type in _T_DEPENDENT for c in m.mixture.components)
-    return m.strength.type in _T_DEPENDENT
+        return any(materials[c].strength.type in TEMPERATURE_DEPENDENT for c in m.mixture.components)
+    return m.strength.type in TEMPERATURE_DEPENDENT
+
+
+def heat_conducts(thermal: bool, used: Sequence[Material]) -> bool:
+    """Whether heat conducts in a run: [physics] thermal and some material of a body with conductivity > 0."""
+    return bool(thermal) and any((m.thermal.conductivity if m.thermal else 0.0) > 0 for m in used)
 
 
 def _yield_key(s: Strength) -> tuple[str | None, float]:
@@ -1344,9 +1349,8 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
                     raise _Bad(f"{_THERMAL.desc} (required because [physics] thermal = true)",
                                kind="missing", path=("thermal",))
     # what the run will build (warp_impact/physics.py: features computes the same from the Scene)
-    conduction = physics.thermal and any((materials[n].thermal.conductivity if materials[n].thermal else 0.0) > 0
-                                         for n in used)
-    temperature_field = physics.thermal or any(_temperature_dependent(materials[n], materials) for n in used)
+    conduction = heat_conducts(physics.thermal, [materials[n] for n in used])
+    temperature_field = physics.thermal or any(temperature_dependent(materials[n], materials) for n in used)
     if settings.time_stepping == "local":
         with _at(source, "[scene]"):
             sph = [b.name for b in bodies.values() if b.method == "sph"]

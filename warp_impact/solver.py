@@ -200,12 +200,7 @@ class Solver:
         """After a time-step collapse: name the particle with the smallest stable step (of scene s) and the cell
         with the smallest length (host, once)."""
         if self.p:
-            p = self.p
-            speed = p.sound.numpy() + np.linalg.norm(p.v.numpy(), axis=1)
-            dt = 2.0 * p.half_spacing.numpy() / np.maximum(speed, 1e-30)
-            if p.scene.shape[0]:
-                dt[p.scene.numpy() != s] = np.inf
-            k[ks.FAULT_PARTICLE] = int(np.argmin(dt))
+            k[ks.FAULT_PARTICLE] = stages.sph.smallest_step_particle(self, s)
         if self.mesh:
             k[ks.FAULT_CELL] = int(np.argmin(self.mesh.topology.cell_lengths(self.mesh.x.numpy())))
 

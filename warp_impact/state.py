@@ -9,7 +9,6 @@ strength, wall impulses without walls.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from dataclasses import fields as dataclasses_fields
 
 import numpy as np
 import warp as wp
