@@ -182,7 +182,7 @@ class Scene:
 
     def set(self, *overrides: str) -> "Scene":
         """``--set`` overrides, e.g. ``s.set("body.bar.velocity=[-402,0]", "scene.end_time=1e-5")``, applied
-        after the dict, in order (README: overrides; the path names entries by ``name``)."""
+        after the dict, in order (docs/scene.md: overrides; the path names entries by ``name``)."""
         for o in overrides:
             self._overrides.extend(_sequence(o))
         return self

@@ -63,7 +63,7 @@ def on_cuda_refused(device) -> str | None:
         return None  # the run itself reports the missing device
     if name.startswith("cuda") and os.environ.get(CUDA_ENV) != "1":
         return ("batches are not run on CUDA yet (there a batched case departs from its one-by-one run beyond "
-                "round-off; README: On CUDA); run the batches on the CPU (--device cpu)")
+                "round-off; docs/robustness.md: On CUDA); run the batches on the CPU (--device cpu)")
     return None
 
 

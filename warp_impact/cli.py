@@ -36,7 +36,7 @@ def _parser():
                             help="continue from a checkpoint.h5 of the same scene, into its folder (or --out)")
     text = "run a parameter sweep (base scene x grid x zipped lists); resumable; in-process or on dask.distributed"
     sp = sub.add_parser("sweep", help=text, description=text)
-    sp.add_argument("sweep", help="sweep file (.toml, see README: Sweeps)")
+    sp.add_argument("sweep", help="sweep file (.toml, see docs/sweeps.md)")
     sp.add_argument("--out", default=None, help="sweep output directory (default: [sweep] out, else out/<name>)")
     where = sp.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
@@ -47,7 +47,7 @@ def _parser():
                                                   "else each scene's)")
     sp.add_argument("--batch", type=int, default=None, metavar="N",
                     help="advance up to N cases of one structure together in one solver (default: [sweep] batch, "
-                         "else 1; README: Batched sweeps)")
+                         "else 1; docs/sweeps.md: Batched sweeps)")
     sp.add_argument("--quiet", action="store_true", help="no progress bar, no summary on stdout")
     return ap
 

@@ -1226,7 +1226,7 @@ def _material(entry: Any) -> Material:
         for key in ("library", "density", "shear_modulus", "eos", "strength", "thermal"):
             if key in entry:
                 raise _Bad(f'no "{key}" in a mixture material: it is derived from the components '
-                           "(README: Scene file, mixtures)", kind="text", path=(key,))
+                           "(docs/methods.md: mixture materials)", kind="text", path=(key,))
         v = _fields(entry, _MIX_MATERIAL)
         return Material(name=v["name"], density=0.0, shear_modulus=0.0, eos=EOS(type="mixture"),
                         strength=Strength(type="mixture"), thermal=None, source=v["source"], mixture=v["mixture"])
@@ -1524,7 +1524,7 @@ every = 10e-6                    # s between frames
 fields = ["velocity", "pressure", "plastic_strain"]
 
 [numerics]                       # the documented defaults, spelled out
-artificial_viscosity = { linear = 0.5, quadratic = 1.0 }   # pairwise (Monaghan), with a shear switch; README: numerics
+artificial_viscosity = { linear = 0.5, quadratic = 1.0 }   # pairwise (Monaghan), with a shear switch; docs/methods.md: artificial viscosity
 smoothing_length = 1.3           # SPH h / spacing
 singular_guard = 1e-2            # SPH moment matrix: eigenvalues floored at this * lambda_max
 
