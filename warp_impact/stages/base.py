@@ -1,10 +1,10 @@
 """What a stage is, and launches whose arguments are bound by name.
 
 A stage is one effect of the step (SPH strain and stress, Wilkins cells, contact, ...): a small class that
-says when the run needs it (``needed(solver)``: from the scene's features and what the solver built), allocates what it uses in ``__init__``, and launches
-its kernels in ``launch()``. The step is the ordered list of the stages a scene needs (warp_impact/stages/
-__init__.py); an effect the scene does not call for is not in the list, so it allocates and launches
-nothing.
+says when the run needs it (``needed(solver)``: from the scene's features and what the solver built),
+allocates what it uses in ``__init__``, and launches its kernels in ``launch()``. The step is the ordered
+list of the stages a scene needs (warp_impact/stages/__init__.py); an effect the scene does not call for is
+not in the list, so it allocates and launches nothing.
 
 Kernel arguments are bound by name (``launch``): each parameter of the kernel is looked up in the named
 values given, then in the sources (dataclasses such as Particles, MeshCells, the clock, a stage's params),
@@ -43,10 +43,14 @@ def launch(kernel, dim, *sources, device, **named) -> None:
 
 
 class Stage:
-    """One effect of the step. Subclasses set ``name``, implement ``needed`` and ``launch``; ``summary``
-    returns what the stage adds to summary.json (nothing by default)."""
+    """One effect of the step. Subclasses set ``name``, implement ``needed`` and ``launch`` (and extend
+    ``__init__`` for what they allocate); ``summary`` returns what the stage adds to summary.json (nothing by
+    default)."""
 
     name = "stage"
+
+    def __init__(self, solver):
+        self.s = solver  # the run's solver: its device, arrays (p, mesh), clocks and parameters
 
     @staticmethod
     def needed(solver) -> bool:

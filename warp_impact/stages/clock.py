@@ -22,9 +22,6 @@ class ChooseDt(Stage):
     the base step through a cycle of levels)."""
     name = "choose_dt"
 
-    def __init__(self, solver):
-        self.s = solver
-
     @staticmethod
     def needed(s) -> bool:
         return True

@@ -10,9 +10,6 @@ class Conduction(Stage):
     found touching."""
     name = "conduction"
 
-    def __init__(self, solver):
-        self.s = solver
-
     @staticmethod
     def needed(s) -> bool:
         return s.features.conduction

@@ -10,9 +10,6 @@ class Penalty(Stage):
     """[[contact]] normal = "penalty": the pair forces of the SPH pairs join a^n."""
     name = "contact_penalty"
 
-    def __init__(self, solver):
-        self.s = solver
-
     @staticmethod
     def needed(s) -> bool:
         return s.contact is not None and s.contact.penalty_on

@@ -35,9 +35,6 @@ class SphParams:
 
 
 class _SphStage(Stage):
-    def __init__(self, solver):
-        self.s = solver
-
     @staticmethod
     def needed(s) -> bool:
         return s.features.sph

@@ -27,9 +27,6 @@ class MeshParams:
 
 
 class _MeshStage(Stage):
-    def __init__(self, solver):
-        self.s = solver
-
     @staticmethod
     def needed(s) -> bool:
         return s.features.wilkins
