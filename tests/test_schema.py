@@ -85,7 +85,7 @@ def test_dataclass_defaults_are_the_schema_defaults():
         else:
             assert numerics[key] == f.default
         checked += 1
-    assert checked > 40
+    assert checked > 40  # regression bound: a floor on the defaults compared (a table left out shows)
 
 
 MINIMAL = """
@@ -149,7 +149,7 @@ def test_summary_echoes_the_schema_defaults():
         for k, v in (f.default.items() if isinstance(f.default, dict) else [("", f.default)]):
             assert d["numerics"][f"{key}_{k}" if k else key] == v
             n += 1
-    assert n > 40
+    assert n > 40  # regression bound: a floor on the echoed defaults compared
 
 
 # --------------------------------------------------------------------------- --set reaches every key
@@ -214,7 +214,7 @@ def test_set_reaches_every_key_of_the_default_scene():
                 break
             else:
                 missed.append(path)
-    assert missed == [] and reached > 45
+    assert missed == [] and reached > 45  # regression bound: the default scene has 49 keys
 
 
 def test_set_nested_paths_of_entries():

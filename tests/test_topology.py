@@ -101,7 +101,10 @@ def check_maps(pts, cs, cn):
     loop_areas = [_polygon_area(v) for v in loops]
     assert max(loop_areas) > 0                          # the outer loop runs counter-clockwise
     assert sum(loop_areas) == pytest.approx(area.sum(), rel=1e-12)   # holes clockwise
-    # geometry: the two centroid forms agree to round-off, all cells counter-clockwise
+    # geometry: the two centroid forms agree to round-off, all cells counter-clockwise. Bounds: round-off. The
+    # shoelace about the origin cancels as eps (coordinates / cell size)^2 (up to ~1e4 eps on these meshes), the
+    # sums of areas and the corner shares below as eps times their term count: 1e-12 relative, 1e-9 for the
+    # origin form's areas, 1e-12 of the coordinates' scale for the centroids.
     a0, c0 = t.areas_centroids(pts, "origin")
     a1, c1 = t.areas_centroids(pts, "first")
     scale = np.abs(pts).max()
@@ -143,6 +146,7 @@ def test_triangle_and_quad():
     assert len(loops) == 1 and _polygon_area(loops[0]) == pytest.approx(1.5, rel=1e-15)
     area, cen = t.areas_centroids(pts)
     assert area.tolist() == [1.0, 0.5]
+    # exact values on unit cells: bounds of a few eps (round-off)
     assert np.allclose(cen, [[0.5, 0.5], [4 / 3, 0.5]], rtol=0, atol=1e-15)
     assert np.allclose(t.vertex_means(pts), [[0.5, 0.5], [4 / 3, 0.5]], rtol=0, atol=1e-15)
     assert np.allclose(t.edge_lengths(pts), [1, 1, 1, 1, math.sqrt(1.25), math.sqrt(1.25), 1], rtol=1e-15)
