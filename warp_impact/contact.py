@@ -159,7 +159,13 @@ class ContactHeatLinks:
 
 
 class ContactSet:
-    """Contact points of all bodies (SPH particles first, then mesh boundary nodes) and the step's passes."""
+    """Contact points of all bodies (SPH particles first, then mesh boundary nodes) and the step's passes.
+
+    A checkpoint holds STATE_ARRAYS only (what the next step reads before it writes it: the facet pairs and
+    gathered points of the last contact pass, read by the next conduction stage); every other array is built
+    from the scene or gathered anew by each pass."""
+
+    STATE_ARRAYS = ("h_a", "h_a2", "h_w2", "active", "x3")  # per contact point; the h_* only with heat
 
     def __init__(self, scene, scalar, device, particles, mesh, axisym: bool):
         self.K = K = kc.build_contact(scalar)

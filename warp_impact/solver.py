@@ -236,18 +236,16 @@ class Solver:
     def state_arrays(self) -> dict:
         """name -> wp.array of everything the next step reads: the model and state arrays of the particles and
         the mesh (warp_impact/state.py: not the scratch arrays), the clock (t, the leapfrog's dt^(n-1/2), the
-        stop), the counters, the totals and the contact set's arrays."""
+        stop), the counters, the totals and the contact set's state (ContactSet.STATE_ARRAYS)."""
         out = {"clock": self.clock, "counters": self.counters, "totals": self.totals}
         for prefix, obj in (("particles", self.p), ("mesh", self.mesh)):
             if obj is not None:
                 model = st.MODEL_ARRAYS[type(obj)]
                 out.update({f"{prefix}/{'model/' if k in model else ''}{k}": a
                             for k, a in st.state_arrays(obj).items()})
-        if getattr(self, "contact", None) is not None:  # its work arrays are gathered anew each step; saved anyway
-            for k, a in vars(self.contact).items():
-                for j, b in ([(None, a)] if isinstance(a, wp.array) else enumerate(a) if isinstance(a, list) else []):
-                    if isinstance(b, wp.array):
-                        out[f"contact/{k}" + ("" if j is None else f"_{j}")] = b
+        if getattr(self, "contact", None) is not None:
+            out.update({f"contact/{k}": getattr(self.contact, k) for k in ContactSet.STATE_ARRAYS
+                        if isinstance(getattr(self.contact, k, None), wp.array)})
         return out
 
     def export_state(self) -> dict:
@@ -261,7 +259,7 @@ class Solver:
         mine = self.state_arrays()
         scratch = {f"{prefix}/{k}" for prefix, kind in (("particles", st.Particles), ("mesh", st.MeshCells))
                    for k in st.SCRATCH_ARRAYS[kind]}  # checkpoints before 2026-12-18 held them too: ignored
-        extra = sorted(set(arrays) - set(mine) - scratch)
+        extra = sorted(k for k in set(arrays) - set(mine) - scratch if not k.startswith("contact/"))
         if extra:
             raise ValueError(f"arrays this scene does not have: {', '.join(extra[:4])}")
         for k, a in mine.items():
