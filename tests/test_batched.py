@@ -14,15 +14,14 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from test_sweep import BASE, physics_rows, write
-from warp_impact.batch import CUDA_ENV, Batch, check, run_batch
+from warp_impact.batch import CUDA_ENV, Batch, check
 from warp_impact.cli import main
-from warp_impact.runner import run_scene
+from warp_impact.runner import run_scene, run_scenes
 from warp_impact.scene import SceneError, parse_scene_dict, tomllib
 from warp_impact.sweep import KILL_ENV, load_sweep, run_sweep
 
@@ -136,7 +135,7 @@ def test_a_batched_sweep_gives_the_rows_of_the_one_by_one_sweep(tmp_path, device
 def test_batched_scenes_of_other_counts_walls_and_steps_reproduce_their_own_runs(tmp_path, device):
     sc = scenes(CASES, device)
     alone = [run_scene(s, tmp_path / f"a{k}", progress=False) for k, s in enumerate(sc)]
-    together = run_batch(sc, [tmp_path / f"b{k}" for k in range(len(sc))])
+    together = run_scenes(sc, [tmp_path / f"b{k}" for k in range(len(sc))])
     assert len({s["counts"]["particles"] for s in alone}) == 2 and len({s["steps"] for s in alone}) == 4
     for k, (a, b) in enumerate(zip(alone, together)):
         assert same(physics(a), physics(b), device), k
@@ -148,8 +147,8 @@ def test_batched_scenes_of_other_counts_walls_and_steps_reproduce_their_own_runs
 def test_no_cross_talk_between_scenes_of_a_batch(tmp_path, device):
     """A case's result does not change with its partners; every neighbour list is its own run's, in order."""
     sc = scenes(CASES, device)
-    first = run_batch(sc[:3], [tmp_path / f"x{k}" for k in range(3)])
-    other = run_batch([sc[0], sc[3]], [tmp_path / f"y{k}" for k in range(2)])
+    first = run_scenes(sc[:3], [tmp_path / f"x{k}" for k in range(3)])
+    other = run_scenes([sc[0], sc[3]], [tmp_path / f"y{k}" for k in range(2)])
     assert same(physics(first[0]), physics(other[0]), device)
     # the lists: all scenes sit in the same place, yet no pair crosses scenes
     batch = Batch(sc, device)
@@ -162,10 +161,13 @@ def test_no_cross_talk_between_scenes_of_a_batch(tmp_path, device):
         alone = Solver(sc[k], device)
         alone.step()
         cnt = alone.p.count.numpy()
-        assert np.array_equal(count[v.lo:v.hi], cnt)
-        lists = nbr[:, v.lo:v.hi]
-        for i in range(v.hi - v.lo):
-            assert np.array_equal(lists[:cnt[i], i] - v.lo, alone.p.nbr.numpy()[:cnt[i], i])
+        sel = batch.layout.sel["particle"][k]
+        lo, hi = int(sel[0]), int(sel[-1]) + 1
+        assert np.array_equal(sel, np.arange(lo, hi))  # a scene's particles lie side by side
+        assert np.array_equal(count[lo:hi], cnt)
+        lists = nbr[:, lo:hi]
+        for i in range(hi - lo):
+            assert np.array_equal(lists[:cnt[i], i] - lo, alone.p.nbr.numpy()[:cnt[i], i])
             assert np.all(sid[lists[:cnt[i], i]] == k)
     # memory: the batch holds the cases' particles once, side by side
     assert p.n == sum(v.counts["particles"] for v in batch.views)
@@ -178,16 +180,16 @@ def test_a_case_that_goes_unstable_stops_alone_with_its_own_message(tmp_path, de
 
     def poison(view, when):
         if when == "start":
-            v = view.batch.solver.p.v if hasattr(view, "batch") else view.p.v
+            v = view.batch.solver.p.v if hasattr(view, "batch") else view.p.v  # a batch's scene, or a Solver
             a = v.numpy()
-            a[getattr(view, "lo", 0) + 7] = np.nan
+            a[(int(view.batch.layout.sel["particle"][view.k][0]) if hasattr(view, "batch") else 0) + 7] = np.nan
             v.assign(a)
 
     with pytest.raises(Exception, match="non-finite"):
         run_scene(sc[1], tmp_path / "alone", progress=False, probe=poison)
     alone = json.loads((tmp_path / "alone" / "summary.json").read_text())
     ok = [run_scene(sc[k], tmp_path / f"ok{k}", progress=False) for k in (0, 2)]
-    res = run_batch(sc, [tmp_path / f"b{k}" for k in range(3)], probes=[None, poison, None])
+    res = run_scenes(sc, [tmp_path / f"b{k}" for k in range(3)], probes=[None, poison, None])
     assert [r["status"] for r in res] == ["completed", "failed", "completed"]
     assert res[1]["error"] == alone["error"] and "body 'p', particle" in alone["error"]
     assert same(physics(json.loads((tmp_path / "b1" / "summary.json").read_text())), physics(alone), device)
@@ -199,14 +201,13 @@ def test_what_cannot_be_batched_is_refused_before_anything_runs(tmp_path):
     with pytest.raises(SceneError, match=r"batch = 2: case 0: Wilkins bodies are not batched"):
         run_sweep(load_sweep(f, out=str(tmp_path / "w")), progress=False, batch=2)
     assert not (tmp_path / "w").exists()
-    f = write(tmp_path, SWEEP6 + '[set]\n"output.checkpoint_every" = 0.5e-9\n')
-    assert main(["sweep", str(f), "--out", str(tmp_path / "c"), "--batch", "3", "--quiet"]) == 2
+    f = write(tmp_path, SWEEP6)
     assert main(["sweep", str(f), "--batch", "0", "--quiet"]) == 2
     with pytest.raises(SceneError, match=r'\[sweep\]: key "batch": expected a positive integer'):
         load_sweep(write(tmp_path, SWEEP6.replace('name = "six"', 'name = "six"\nbatch = 0')))
     sc = scenes(CASES[:2], "cpu")
     with pytest.raises(SceneError, match="differ in structure"):
-        run_batch([sc[0], scenes([["physics.thermal=false"]], "cpu")[0]], [tmp_path / "p", tmp_path / "q"])
+        run_scenes([sc[0], scenes([["physics.thermal=false"]], "cpu")[0]], [tmp_path / "p", tmp_path / "q"])
 
 
 def test_a_killed_batch_leaves_no_row_and_is_redone(tmp_path, device):
@@ -271,7 +272,7 @@ temperature = 1200.0
     sc = [parse_scene_dict(base, f"case {k}", s + ["output.every=0", f"scene.device={json.dumps(device)}"])
           for k, s in enumerate(sets)]
     alone = [run_scene(s, tmp_path / f"a{k}", progress=False) for k, s in enumerate(sc)]
-    together = run_batch(sc, [tmp_path / f"b{k}" for k in range(3)])
+    together = run_scenes(sc, [tmp_path / f"b{k}" for k in range(3)])
     assert all(same(physics(a), physics(b), device) for a, b in zip(alone, together))
     hottest = [a["bodies"]["p"]["max_temperature"] for a in alone]
     assert 600.0 <= hottest[1] < 601.0 and 900.0 <= hottest[0] < 901.0  # each case holds its own region

@@ -12,6 +12,7 @@ import pytest
 from roundoff import same_history, same_summary_values, same_totals
 from warp_impact import checkpoint
 from warp_impact.cli import main
+from warp_impact.batch import Batch
 from warp_impact.solver import Solver
 
 BASE = ["--set", "body.bar.spacing=0.635e-3", "--set", "scene.end_time=6e-6", "--set", "output.every=2e-6",
@@ -86,7 +87,7 @@ def last_points(out, fmt):
 def kill_after_checkpoint(monkeypatch, stops_later=3):
     """Make the run die (KeyboardInterrupt) a few stops after its first checkpoint, as a killed job would:
     history rows and frames written after the checkpoint must be dropped by the restart."""
-    real_write, real_advance = checkpoint.write, Solver.advance_to
+    real_write, real_step = checkpoint.write, Batch.step
     state = {"written": False, "left": stops_later}
 
     def write(*a, **k):
@@ -94,15 +95,15 @@ def kill_after_checkpoint(monkeypatch, stops_later=3):
             real_write(*a, **k)
         state["written"] = True  # later checkpoints are "lost" with the kill
 
-    def advance(self, t):
+    def step(self, n):  # the driver's chunks of steps, each up to the next stop
         if state["written"]:
             state["left"] -= 1
             if state["left"] < 0:
                 raise KeyboardInterrupt
-        return real_advance(self, t)
+        return real_step(self, n)
 
     monkeypatch.setattr(checkpoint, "write", write)
-    monkeypatch.setattr(Solver, "advance_to", advance)
+    monkeypatch.setattr(Batch, "step", step)
 
 
 @pytest.mark.parametrize("case", list(CASES))

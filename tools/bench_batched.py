@@ -11,7 +11,7 @@ cases of speeds 200-600 m/s and temperatures 300-900 K (values only: one
 structure), end time T (2 ns), a history row every T / 10. Defaults: N =
 20000 on CUDA, 1000 on CPU; M = 16; B = 8; float32 on CUDA, float64 on CPU.
 
-Both ways run ``run_scene`` / ``run_batch`` (summary.json and history.csv of
+Both ways run ``run_scene`` / ``run_scenes`` (summary.json and history.csv of
 every case into a temporary folder, as a sweep does) after one warm-up
 case of each way, so kernel compilation is not counted. Reported per way:
 ``stepping_s`` (the stepping loops, as summary.json's wall_time_s: the
@@ -132,7 +132,7 @@ def main():
     args.precision = args.precision or ("float32" if cuda else "float64")
     if args.cases < 1 or args.batch < 1 or args.particles < 16:
         raise SystemExit("--cases, --batch: expected positive numbers; --particles: at least 16")
-    from warp_impact.batch import run_batch
+    from warp_impact.runner import run_scenes
     from warp_impact.runner import run_scene
 
     scs = cases(args, device)
@@ -141,7 +141,7 @@ def main():
         with bc.quiet_stdout():
             bc.log("warm-up")
             run_scene(scs[0], tmp / "warm0", progress=False)
-            run_batch(scs[:min(2, len(scs))], [tmp / f"warm1-{k}" for k in range(min(2, len(scs)))])
+            run_scenes(scs[:min(2, len(scs))], [tmp / f"warm1-{k}" for k in range(min(2, len(scs)))])
             one, t_one = [], 0.0
             for k, sc in enumerate(scs):
                 bc.log(f"one by one: case {k}")
@@ -153,7 +153,7 @@ def main():
                 group = scs[g:g + args.batch]
                 bc.log(f"batched: cases {g}-{g + len(group) - 1}")
                 t = time.perf_counter()
-                res = run_batch(group, [tmp / f"bat{g + k}" for k in range(len(group))])
+                res = run_scenes(group, [tmp / f"bat{g + k}" for k in range(len(group))])
                 t_bat += time.perf_counter() - t
                 step_bat += res[0]["batch"]["wall_time_s"]
                 bat += res

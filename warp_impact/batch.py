@@ -1,4 +1,5 @@
-"""Batched execution: several small scenes of one structure advanced together by one Solver.
+"""The run of one scene or of several of one structure advanced together by one Solver (a batch), and each
+scene's view of it (runner.run_scenes is the one driver of both; a run of one scene is the batch of one).
 
 The cases' bodies are put side by side in one merged scene (bodies and
 materials renamed ``<k>:<name>``, scene after scene), so every stage runs
@@ -27,10 +28,14 @@ order, geometry, precision, device, [physics], [numerics] and number of
 rigid walls; they may differ in every value (sizes, spacings and so particle
 counts, speeds, temperatures, materials, end times, cfl, wall positions).
 Not batched, refused with a message: Wilkins bodies, contact between
-bodies, mixture materials, local time steps, frames and checkpoints; and
-any batch on CUDA (on_cuda_refused: there a batched case departs from its
+bodies, mixture materials, local time steps; and any batch on CUDA (on_cuda_refused: there a batched case departs from its
 one-by-one run beyond round-off, measured on an H100 and an H200, cause
 not found yet; the one-by-one runs match the CPU).
+
+Each scene of a batch writes the results of its own run: summary, history,
+frames and checkpoints (SceneView cuts the scene's part out of every array by
+the Layout of the run: its elements, and its own indices in the index arrays),
+so a batch's checkpoint of a scene restarts that scene alone.
 """
 
 from __future__ import annotations
@@ -38,10 +43,9 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import time
-from pathlib import Path
 
 import numpy as np
+import warp as wp
 
 from .kernels import clock as kc
 from .materials import longitudinal_speed
@@ -81,10 +85,6 @@ def unbatchable(scene, device: str | None = None) -> str | None:
         return "mixture materials are not batched (their EOS statistics are per run)"
     if f.local:
         return "local time steps are not batched"
-    if scene.output.every > 0:
-        return "frames (output.every > 0) are not written in batches"
-    if scene.output.checkpoint_every > 0:
-        return "checkpoints (output.checkpoint_every > 0) are not taken in batches"
     return None
 
 
@@ -138,41 +138,158 @@ def merge(scenes):
                                scene=dataclasses.replace(s0.scene, end_time=max(s.scene.end_time for s in scenes)))
 
 
-class _Slice:
-    """A scene's part of a batch-wide array, read like a wp.array (``.numpy()``, ``.shape``)."""
+# -- one scene's part of the run's arrays ------------------------------------------------------------------
+class Layout:
+    """Where each scene of a run lies in the run's arrays: for each index space (particles, nodes, cells,
+    corners, the node-to-corner entries, bodies, walls, materials, table rows, contact points, scenes), the
+    run's indices of scene k in order (``sel[kind][k]``), and the scene's own index of each run index
+    (``local[kind]``). A scene's bodies, elements and materials are those of its own run, in the same order
+    (batch.merge puts them side by side), so cutting scene k out of an array gives that array of its own run.
+    One scene: every selection is the identity."""
 
-    def __init__(self, a, lo, hi, offset=0):
-        self.a, self.lo, self.hi, self.offset = a, lo, hi, offset
-        self.shape = (hi - lo,) if a.shape[0] else (0,)
+    KINDS = ("particle", "node", "cell", "corner", "ncorner", "body", "wall", "material", "table", "cpoint")
+
+    def __init__(self, solver, scenes):
+        n = len(scenes)
+        body_scene = np.repeat(np.arange(n), [len(sc.bodies) for sc in scenes])
+        owner = {"body": body_scene,
+                 "wall": np.repeat(np.arange(n), len(solver.features.walls) // n),
+                 "material": np.repeat(np.arange(n), [len(sc.materials) for sc in scenes]),
+                 "table": np.repeat(np.arange(n), [sum(len(m.strength.T) for m in sc.materials) for sc in scenes])}
+        p, m = solver.p, solver.mesh
+        owner["particle"] = body_scene[p.body.numpy()] if p else np.zeros(0, int)
+        if m:
+            cs, cn = m.connectivity
+            owner["node"] = body_scene[m.node_body.numpy()]
+            owner["cell"] = body_scene[m.cell_body.numpy()]
+            owner["corner"] = np.repeat(owner["cell"], np.diff(cs))
+            owner["ncorner"] = np.repeat(owner["node"], np.diff(m.node_start.numpy()))
+        c = solver.contact
+        if c is not None:
+            owner["cpoint"] = np.concatenate([owner["particle"][:c.n_sph], owner["node"][c.node_of]]) \
+                if c.n > c.n_sph else owner["particle"][:c.n_sph]
+        self.n = n
+        self.sel, self.local = {}, {}
+        for kind, o in owner.items():
+            o = np.asarray(o, dtype=np.int64)
+            self.sel[kind] = [np.flatnonzero(o == k) for k in range(n)]
+            loc = np.zeros(len(o), dtype=np.int64)
+            for idx in self.sel[kind]:
+                loc[idx] = np.arange(len(idx))
+            self.local[kind] = loc
+
+    def cut(self, a: np.ndarray, k: int, axis: str, value: str | None = None, csr: bool = False) -> np.ndarray:
+        """Scene k's part of a (host copy of) a run array whose leading index is in ``axis``; an index array
+        (``value``: its values index that space, -1 = none) gets the scene's own indices; ``csr``: a start
+        array (one entry more than its axis) of a CSR map into ``value``."""
+        if self.n == 1:
+            return a
+        sel = self.sel[axis][k]
+        out = a[sel]
+        if value is not None:
+            loc = self.local[value]
+            out = np.where(out >= 0, loc[np.clip(out, 0, max(len(loc) - 1, 0))], out).astype(a.dtype) \
+                if len(loc) else out
+        if csr:
+            out = np.append(out, len(self.sel[value][k])).astype(a.dtype)
+        if axis == "table" and not len(out):
+            out = np.zeros((1,) + a.shape[1:], dtype=a.dtype)  # a run without tables holds one zero row
+        return out
+
+
+# The index space of every array a checkpoint holds, where it is not the owner's own elements (warp_impact/
+# state.py: MODEL_ARRAYS, STATE_ARRAYS): name -> (axis, value, csr)
+ARRAY_SPACES = {
+    "particles": {"body": ("particle", "body", False), "mat_id": ("particle", "material", False),
+                  "table": ("table", None, False), "wall_point": ("wall", None, False),
+                  "wall_normal": ("wall", None, False), "overflow": ("scene", None, False)},
+    "mesh": {"cell_start": ("cell", "corner", True), "cell_nodes": ("corner", "node", False),
+             "node_start": ("node", "ncorner", True), "node_corners": ("ncorner", "corner", False),
+             "cell_body": ("cell", "body", False), "node_body": ("node", "body", False),
+             "mat_id": ("cell", "material", False), "table": ("table", None, False),
+             "wall_point": ("wall", None, False), "wall_normal": ("wall", None, False),
+             **{k: ("corner", None, False) for k in ("corner_force", "corner_hg", "corner_x_prev", "corner_impulse")},
+             **{k: ("node", None, False) for k in ("x", "x_ref", "v", "impulse", "node_mass", "on_axis")}},
+    "contact": {"h_a": ("cpoint", "cpoint", False), "h_a2": ("cpoint", "cpoint", False)},
+}
+DEFAULT_AXIS = {"particles": "particle", "mesh": "cell", "contact": "cpoint"}
+
+
+class _Slice:
+    """Scene k's part of a run array, read like a wp.array (``.numpy()``, ``.shape``)."""
+
+    def __init__(self, a, layout: Layout, k: int, space):
+        self.a, self.layout, self.k, self.space = a, layout, k, space
+        self.shape = (len(layout.sel[space[0]][k]),) + tuple(a.shape[1:]) if a.shape[0] and layout.n > 1 \
+            else a.shape
 
     def numpy(self):
-        if not self.a.shape[0]:
-            return self.a.numpy()
-        return self.a.numpy()[self.lo:self.hi] - self.offset if self.offset else self.a.numpy()[self.lo:self.hi]
+        a = self.a.numpy()
+        return self.layout.cut(a, self.k, *self.space) if a.shape[0] else a
+
+
+class ArraysView:
+    """Scene k's part of a run's Particles or MeshCells, read like them (every wp.array attribute becomes
+    a _Slice; counts are the scene's own; a mesh's host connectivity and topology are the scene's own)."""
+
+    def __init__(self, obj, prefix: str, layout: Layout, k: int):
+        self._obj, self._prefix, self._layout, self._k = obj, prefix, layout, k
+        if prefix == "particles":
+            self.n = len(layout.sel["particle"][k])
+        else:
+            self.n_nodes, self.n_cells = len(layout.sel["node"][k]), len(layout.sel["cell"][k])
+            cs, cn = obj.connectivity
+            self.connectivity = (layout.cut(cs[:-1], k, "cell", "corner", True), layout.cut(cn, k, "corner", "node"))
+            if layout.n == 1:
+                self.connectivity, self.topology = obj.connectivity, obj.topology
+
+    def __getattr__(self, name):
+        a = getattr(self._obj, name)
+        if name == "topology":  # the scene's own mesh topology (host maps), built when first read
+            from .topology import MeshTopology
+
+            self.topology = MeshTopology(*self.connectivity, self.n_nodes)
+            return self.topology
+        if not isinstance(a, wp.array):
+            return a
+        space = ARRAY_SPACES[self._prefix].get(name, (DEFAULT_AXIS[self._prefix], None, False))
+        if name == "overflow":
+            return _OverflowSlice(a, self._layout.n, self._k)
+        return _Slice(a, self._layout, self._k, space)
+
+
+class _OverflowSlice:
+    """A scene's entry of the per-scene overflow counts."""
+
+    def __init__(self, a, n, k):
+        self.a, self.n, self.k, self.shape = a, n, k, (1,)
+
+    def numpy(self):
+        return self.a.numpy() if self.n == 1 else self.a.numpy()[self.k:self.k + 1]
 
 
 class SceneView:
-    """One scene of a batch, seen as the Solver of that scene alone (what runner.make_summary,
-    runner.history_row and metrics.snapshot read)."""
+    """One scene of a run (runner.run_scenes), seen as the Solver of that scene alone: what make_summary,
+    history_row, frames, checkpoints and metrics.snapshot read. A run of one scene: the Solver's own arrays."""
 
-    def __init__(self, batch, k: int, scene, lo: int, hi: int, b0: int):
+    def __init__(self, batch, k: int, scene):
         s = batch.solver
-        self.batch, self.k, self.scene = batch, k, scene
-        self.lo, self.hi, self.b0 = lo, hi, b0
+        self.batch, self.solver, self.k, self.scene = batch, s, k, scene
+        lay = batch.layout
         self.body_names = [b.name for b in scene.bodies]
         self.nb = len(self.body_names)
-        self.features, self.device, self.contact, self.mesh = s.features, s.device, None, None
-        p = s.p
-        self.p = type("ParticlesView", (), {})()
-        for name in ("x", "half_spacing", "temp", "peak_t"):
-            setattr(self.p, name, _Slice(getattr(p, name), lo, hi))
-        self.p.body = _Slice(p.body, lo, hi, b0)
-        self.p.n = hi - lo
-        self.body_t0 = _Slice(s.body_t0, b0, b0 + self.nb)
+        self.b0 = int(lay.sel["body"][k][0]) if lay.n > 1 else 0
+        self.features, self.device = s.features, s.device
+        self.p = ArraysView(s.p, "particles", lay, k) if s.p else None
+        self.mesh = ArraysView(s.mesh, "mesh", lay, k) if s.mesh else None
+        self.contact = s.contact
+        self.body_t0 = _Slice(s.body_t0, lay, k, ("body", None, False))
+        self.stages = s.stages if lay.n == 1 else ()
 
     @property
     def counts(self):
-        return {"particles": self.hi - self.lo, "nodes": 0, "cells": 0}
+        return {"particles": self.p.n if self.p else 0, "nodes": self.mesh.n_nodes if self.mesh else 0,
+                "cells": self.mesh.n_cells if self.mesh else 0}
 
     def _clock(self):
         c, k = self.batch.clock_values()
@@ -188,29 +305,63 @@ class SceneView:
         return int(self._clock()[1][kc.SINGULAR])
 
     def has_temperature(self) -> bool:
-        return self.batch.solver.has_temperature()
+        return self.solver.has_temperature()
 
     def mixture_stats(self) -> dict:
-        return self.batch.solver.mixture_stats()  # zeros: batches hold no mixtures
+        return self.solver.mixture_stats()
 
     def body_totals(self) -> np.ndarray:
         return self.batch.totals()[self.b0:self.b0 + self.nb].copy()
 
+    def fields(self, names) -> dict:
+        from .solver import particle_fields
+
+        return particle_fields(self.p, names)
+
+    def mesh_frame(self, names) -> dict | None:
+        from .solver import mesh_frame
+
+        return mesh_frame(self.mesh, names)
+
+    def export_state(self) -> dict:
+        """Host copies of the arrays a checkpoint of this scene's own run holds (Solver.state_arrays), cut
+        out of the run's: a checkpoint of a batch's scene restarts that scene alone."""
+        lay, k = self.batch.layout, self.k
+        if lay.n == 1:
+            return self.solver.export_state()
+        out = {}
+        for name, a in self.solver.state_arrays().items():
+            a = a.numpy()
+            if name in ("clock", "counters"):
+                w = kc.N_CLOCK if name == "clock" else kc.N_COUNTERS
+                out[name] = a[k * w:(k + 1) * w].copy()
+            elif name == "totals":
+                out[name] = a[self.b0:self.b0 + self.nb].copy()
+            elif name == "particles/overflow":
+                out[name] = a[k:k + 1].copy()
+            else:
+                prefix, key = name.split("/", 1)
+                key = key.removeprefix("model/")
+                space = ARRAY_SPACES[prefix].get(key, (DEFAULT_AXIS[prefix], None, False))
+                out[name] = lay.cut(a, k, *space) if a.shape[0] else a
+        return out
+
 
 class Batch:
-    """A Solver for several scenes (warp_impact/solver.py, ``batch=``) and a view of each."""
+    """The run of one scene or of several (one Solver: warp_impact/solver.py, ``batch=``) and a view of each."""
 
     def __init__(self, scenes, device: str | None = None):
         from .solver import Solver
 
-        check(scenes, device)
         self.scenes = list(scenes)
-        self.solver = s = Solver(merge(scenes), device, batch=self.scenes)
-        sid = s.p.scene.numpy()
-        lo = np.searchsorted(sid, np.arange(len(scenes) + 1))
-        b0 = np.cumsum([0] + [len(sc.bodies) for sc in scenes])
-        self.views = [SceneView(self, k, sc, int(lo[k]), int(lo[k + 1]), int(b0[k])) for k, sc in enumerate(scenes)]
-        self.local_names = [b.name for sc in scenes for b in sc.bodies]
+        if len(self.scenes) == 1:
+            self.solver = Solver(self.scenes[0], device)
+        else:
+            check(self.scenes, device)
+            self.solver = Solver(merge(self.scenes), device, batch=self.scenes)
+        self.layout = Layout(self.solver, self.scenes)
+        self.views = [SceneView(self, k, sc) for k, sc in enumerate(self.scenes)]
+        self.local_names = [b.name for sc in self.scenes for b in sc.bodies]
         self._cached = None
         self._tot = None
 
@@ -218,7 +369,8 @@ class Batch:
         """Host copies of the clock and counters (and of the overflow counts), read once per chunk of steps."""
         if self._cached is None:
             self._cached = self.solver.clock_values()
-            self._overflow = self.solver.p.overflow.numpy()
+            p = self.solver.p
+            self._overflow = p.overflow.numpy() if p else np.zeros(len(self.scenes), dtype=np.int32)
         return self._cached
 
     def totals(self):
@@ -226,8 +378,12 @@ class Batch:
             self._tot = self.solver.body_totals()
         return self._tot
 
-    def step(self, n: int) -> None:
+    def invalidate(self) -> None:
+        """The device state changed (steps, a restored checkpoint): read clocks and totals anew."""
         self._cached = self._tot = None
+
+    def step(self, n: int) -> None:
+        self.invalidate()
         for _ in range(n):
             self.solver.step()
 
@@ -236,8 +392,9 @@ class Batch:
         overflow is recorded as a fault of that scene, so that it is held from now on."""
         s, v = self.solver, self.views[k]
         c, n = v._clock()
+        first = int(self.layout.sel["particle"][k][0]) if self.layout.n > 1 and s.p else 0
         if n[kc.FAULT] != kc.FAULT_NONE:
-            return s.fault_message(c, n.copy(), k, self.local_names, v.lo)
+            return s.fault_message(c, n.copy(), k, self.local_names if self.layout.n > 1 else None, first)
         over = int(self._overflow[k])
         if over > 0:
             cnt = s.counters.numpy()
@@ -247,102 +404,3 @@ class Batch:
             self._cached = None
             return s.overflow_message(c, n, over)
         return None
-
-
-def run_batch(scenes, outs, device: str | None = None, probes=None, scene_dicts=None, max_chunk: int = 1000):
-    """Run scenes together; each gets, in its out dir, the summary.json and history.csv of its own run
-    (``runner.run_scene``) and its probe(view, "start" | "end") calls. Returns the summaries. A case that
-    goes unstable gets "status": "failed" and its fault message, and stops alone: its partners go on.
-    summary.json's wall_time_s of a case is its share of the batch's stepping time, in proportion to its
-    particle-steps; "batch" holds the batch's size, the case's position, the whole wall time and whether the
-    step ran as a captured graph."""
-    from .output import HistoryWriter, write_summary
-    from .runner import history_columns, history_row, make_summary, prepare_out_dir, stop_times
-
-    check(scenes, device)  # before any folder is made
-    n = len(scenes)
-    probes = probes or [None] * n
-    scene_dicts = scene_dicts or [None] * n
-    for out in outs:
-        prepare_out_dir(Path(out), force=False)
-    batch = Batch(scenes, device)
-    solver, views = batch.solver, batch.views
-    hist = [HistoryWriter(Path(out) / "history.csv", history_columns(sc)) for sc, out in zip(scenes, outs)]
-    stops = [stop_times(sc.scene.end_time, 0.0, sc.output.history_every) for sc in scenes]
-    at = [0] * n
-    status, error = ["running"] * n, [None] * n
-    last = [(0.0, 0)] * n  # (time, steps) of each case's last stop, for the history's mean dt
-
-    solver.step()  # t = 0 priming step of every scene: B, sound speeds, effective masses
-    batch.step(0)
-    tot0 = batch.totals().copy()
-    for k, v in enumerate(views):
-        hist[k].append(history_row(scenes[k], v, v.body_totals(), 0.0, 0.0))
-        if probes[k]:
-            probes[k](v, "start")
-    c = solver.clock.numpy()
-    for k in range(n):
-        c[k * kc.N_CLOCK + kc.T_STOP] = stops[k][0][0]
-    solver.clock.assign(c)
-    t_wall = time.perf_counter()
-    try:
-        while True:
-            c, _ = batch.clock_values()
-            changed = False
-            for k, v in enumerate(views):
-                if status[k] != "running":
-                    continue
-                msg = batch.fault(k)
-                if msg:
-                    status[k], error[k] = "failed", msg
-                    if probes[k]:
-                        probes[k](v, "end")
-                    continue
-                cs = c[k * kc.N_CLOCK:(k + 1) * kc.N_CLOCK]
-                if not (cs[kc.T_NOW] >= cs[kc.T_STOP] and cs[kc.DT_HALF] == 0.0):
-                    continue
-                t_stop, is_hist, _ = stops[k][at[k]]
-                steps = v.steps()
-                if is_hist:
-                    hist[k].append(history_row(scenes[k], v, v.body_totals(), t_stop,
-                                               (t_stop - last[k][0]) / max(1, steps - last[k][1])))
-                last[k] = (t_stop, steps)
-                at[k] += 1
-                if at[k] == len(stops[k]):
-                    status[k] = "completed"
-                    if probes[k]:
-                        probes[k](v, "end")
-                else:
-                    c[k * kc.N_CLOCK + kc.T_STOP] = stops[k][at[k]][0]
-                    changed = True
-            running = [k for k in range(n) if status[k] == "running"]
-            if not running:
-                break
-            if changed:
-                solver.clock.assign(c)
-            needs = []
-            for k in running:  # steps until the first scene may reach its stop (as Solver.advance_to, per scene)
-                cs = c[k * kc.N_CLOCK:(k + 1) * kc.N_CLOCK]
-                dt = cs[kc.DT_HALF] if cs[kc.DT_HALF] > 0 else solver.dt_estimates[k]
-                needs.append(max(1, math.ceil((cs[kc.T_STOP] - cs[kc.T_NOW]) / dt) + 1))
-            batch.step(int(min(max_chunk, min(needs))))
-    except KeyboardInterrupt:
-        for k in range(n):
-            if status[k] == "running":
-                status[k], error[k] = "interrupted", f"interrupted at t = {views[k].time():.6g} s"
-        raise
-    finally:
-        wall = time.perf_counter() - t_wall
-        for h in hist:
-            h.close()
-        work = np.array([v.counts["particles"] * max(1, v.steps()) for v in views], dtype=np.float64)
-        summaries = []
-        for k, v in enumerate(views):
-            share = wall * work[k] / work.sum()
-            tot = v.body_totals()
-            b = slice(v.b0, v.b0 + v.nb)
-            summary = make_summary(scenes[k], v, tot0[b], tot, share, status[k], error[k], scene_dicts[k])
-            summary["batch"] = {"size": n, "position": k, "wall_time_s": wall, "graph": solver.graph is not None}
-            write_summary(Path(outs[k]) / "summary.json", summary)
-            summaries.append(summary)
-    return summaries

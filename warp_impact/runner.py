@@ -21,7 +21,7 @@ from . import __version__
 from . import checkpoint
 from .kernels import sph as ks
 from .output import FrameWriter, HistoryWriter, write_summary
-from .solver import SimulationFault, Solver
+from .solver import SimulationFault
 
 RESULT_FILES = ("summary.json", "history.csv", "frames.vtkhdf", "frames.pvd", checkpoint.NAME)
 HISTORY_COLUMNS = ["time", "dt", "steps", "kinetic", "internal", "plastic_work", "heat", "total",
@@ -90,109 +90,216 @@ class _Progress:
             self.bar.stop()
 
 
+class _Case:
+    """One scene of a run and its results: writers, stops, status (the driver's bookkeeping)."""
+
+    def __init__(self, scene, out: Path, probe, scene_dict, ck=None):
+        self.scene, self.out, self.probe, self.scene_dict, self.ck = scene, out, probe, scene_dict, ck
+        self.view = self.history = self.frames = None
+        self.stops = stop_times(scene.scene.end_time, scene.output.every, scene.output.history_every)
+        self.at = 0  # the next stop
+        self.status, self.error = "running", None
+        self.n_rows = ck.n_history_rows if ck else 0
+        self.t_done = ck.time if ck else 0.0  # the last stop reached
+        self.steps_done = ck.steps if ck else 0
+        self.wall0 = ck.wall_time_s if ck else 0.0
+        every = scene.output.checkpoint_every
+        self.next_ck = math.inf if every <= 0 else \
+            (math.floor(self.t_done / every + 1e-9) + 1) * every  # a restart may change checkpoint_every
+        self.tot0 = ck.tot0 if ck else None
+        self.tot = None
+
+    def open_writers(self):
+        ck = self.ck
+        self.history = HistoryWriter(self.out / "history.csv", history_columns(self.scene),
+                                     resume_rows=ck.n_history_rows if ck else None)
+        if self.scene.output.every > 0:
+            self.frames = FrameWriter(self.out, self.scene.output.format, resume_frames=ck.n_frames if ck else None)
+
+    def close_writers(self):
+        for w in (self.history, self.frames):
+            if w is not None:
+                w.close()
+
+    def row(self, t: float, dt: float):
+        self.history.append(history_row(self.scene, self.view, self.tot, t, dt))
+        self.n_rows += 1
+
+    def frame(self, t: float):
+        v, fr = self.view, self.frames
+        if fr is not None and (not fr.times or t > fr.times[-1]):
+            fields = [f for f in self.scene.output.fields if f != "temperature" or v.has_temperature()]
+            particles = {"points": v.p.x.numpy(), "data": v.fields(fields)} if v.p else None
+            fr.write(t, particles, v.mesh_frame(fields))
+
+    def checkpoint(self, t: float, wall: float):
+        every = self.scene.output.checkpoint_every
+        self.next_ck = (math.floor(t / every + 1e-9) + 1) * every
+        checkpoint.write(self.out / checkpoint.NAME, self.view, self.tot0, self.scene, t,
+                         self.frames.n_frames if self.frames else 0, self.n_rows, self.next_ck, wall)
+
+    def probe_at(self, when: str):
+        """The probe sees the Solver in a run of one scene (it may change the state), else the scene's view."""
+        if self.probe is not None:
+            v = self.view
+            self.probe(v.solver if v.batch.layout.n == 1 else v, when)
+
+    def finish(self, status: str, error: str | None = None):
+        self.status, self.error = status, error
+        self.probe_at("end")
+
+
+def run_scenes(scenes, outs, device: str | None = None, force: bool = False, progress: bool = False,
+               scene_dicts=None, probes=None, restart: str | Path | None = None, max_chunk: int = 1000) -> list:
+    """The run driver: one scene, or several advanced together by one Solver (a batch: warp_impact/batch.py).
+    Each scene gets in its out folder the results of its own run (summary.json, history.csv, frames,
+    checkpoints) and its probe(view, "start" | "end") calls; a batch's scene equals its run alone bit for bit.
+    A scene that goes unstable gets "status": "failed", its fault message and a last frame, and stops alone.
+    ``restart`` (one scene): a checkpoint.h5 to continue from (out: default the checkpoint's folder).
+    Returns the summaries; raises KeyboardInterrupt after writing them when interrupted."""
+    from .batch import Batch, check
+
+    n = len(scenes)
+    outs = [None] * n if outs is None else list(outs)
+    probes = list(probes or [None] * n)
+    scene_dicts = list(scene_dicts or [None] * n)
+    ck = None
+    if restart is not None:  # all checks before any kernel runs
+        if n != 1:
+            raise ValueError("a restart continues one scene")
+        ck = checkpoint.read(restart)
+        checkpoint.check_scene(ck, scenes[0])
+        outs = [Path(outs[0]) if outs[0] is not None else Path(restart).parent]
+    else:
+        if n > 1:
+            check(scenes, device)  # before any folder is made
+        outs = [Path(o if o is not None else sc.output.dir) for o, sc in zip(outs, scenes)]
+        for out in outs:
+            prepare_out_dir(out, force)
+    cases = [_Case(sc, out, pr, sd, ck) for sc, out, pr, sd in zip(scenes, outs, probes, scene_dicts)]
+    if ck is not None:  # the results to continue must be there before any kernel runs
+        try:
+            cases[0].open_writers()
+        except (ValueError, OSError) as e:
+            raise checkpoint.CheckpointError(f"{restart}: cannot continue the results in {outs[0]}: {e}") from None
+    batch = Batch(scenes, device)
+    solver = batch.solver
+    for case, view in zip(cases, batch.views):
+        case.view = view
+    if ck is None:
+        for case in cases:
+            case.open_writers()
+        if solver.steps() == 0:
+            solver.step()  # t = 0, dt = 0: B, sound speeds and effective masses of t = 0 (compiles the kernels)
+        batch.invalidate()
+        for case in cases:
+            case.tot0 = case.tot = case.view.body_totals()
+            case.row(0.0, 0.0)
+            case.frame(0.0)
+            case.probe_at("start")
+    else:
+        checkpoint.restore(ck, solver)
+        batch.invalidate()
+        cases[0].tot = cases[0].view.body_totals()
+    c = solver.clock.numpy()
+    for k, case in enumerate(cases):
+        while case.at < len(case.stops) and case.stops[case.at][0] <= case.t_done:  # a restart: done before
+            case.at += 1
+        if case.at == len(case.stops):
+            case.finish("completed")
+        else:
+            c[k * ks.N_CLOCK + ks.T_STOP] = case.stops[case.at][0]
+    solver.clock.assign(c)  # one small host->device copy per stop, not per step
+    bar = _Progress(max(sc.scene.end_time for sc in scenes), progress and n == 1)
+    t_wall = time.perf_counter()
+    try:
+        while True:
+            c, _ = batch.clock_values()
+            changed = False
+            for k, case in enumerate(cases):
+                if case.status != "running":
+                    continue
+                msg = batch.fault(k)
+                if msg:
+                    case.tot = case.view.body_totals()
+                    case.frame(case.view.time())
+                    case.finish("failed", msg)
+                    continue
+                cs = c[k * ks.N_CLOCK:(k + 1) * ks.N_CLOCK]
+                if not (cs[ks.T_NOW] >= cs[ks.T_STOP] and cs[ks.DT_HALF] == 0.0):
+                    continue
+                t_stop, is_hist, is_frame = case.stops[case.at]
+                steps = case.view.steps()
+                case.tot = case.view.body_totals()
+                if is_hist:
+                    case.row(t_stop, (t_stop - case.t_done) / max(1, steps - case.steps_done))
+                if is_frame:
+                    case.frame(t_stop)
+                every = case.scene.output.checkpoint_every
+                if every > 0 and (t_stop >= case.next_ck * (1 - 1e-12) or t_stop == case.scene.scene.end_time):
+                    # at a stop (velocities synchronised), after its row and frame: taking it changes nothing
+                    case.checkpoint(t_stop, case.wall0 + time.perf_counter() - t_wall)
+                case.t_done, case.steps_done = t_stop, steps
+                case.at += 1
+                if n == 1:
+                    bar.update(t_stop, steps)
+                if case.at == len(case.stops):
+                    case.finish("completed")
+                else:
+                    c[k * ks.N_CLOCK + ks.T_STOP] = case.stops[case.at][0]
+                    changed = True
+            running = [k for k, case in enumerate(cases) if case.status == "running"]
+            if not running:
+                break
+            if changed:
+                solver.clock.assign(c)
+            needs = []
+            for k in running:  # steps until the first scene may reach its stop
+                cs = c[k * ks.N_CLOCK:(k + 1) * ks.N_CLOCK]
+                dt = cs[ks.DT_HALF] if cs[ks.DT_HALF] > 0 else solver.dt_estimates[k]
+                needs.append(max(1, math.ceil((cs[ks.T_STOP] - cs[ks.T_NOW]) / dt) + 1))
+            batch.step(int(min(max_chunk, min(needs))))
+    except KeyboardInterrupt:  # Ctrl-C: say so in the summaries (the state may be mid-step: no new totals or frame)
+        batch.invalidate()
+        for case in cases:
+            if case.status == "running":
+                case.status, case.error = "interrupted", f"interrupted at t = {case.view.time():.6g} s"
+    finally:
+        bar.close()
+        wall = time.perf_counter() - t_wall
+        for case in cases:
+            case.close_writers()
+    work = np.array([(case.view.counts["particles"] + case.view.counts["cells"]) * max(1, case.view.steps())
+                     for case in cases], dtype=np.float64)
+    summaries = []
+    for k, case in enumerate(cases):
+        share = case.wall0 + wall * work[k] / work.sum()  # a batch's scene: its share of the stepping time
+        summary = make_summary(case.scene, case.view, case.tot0, case.tot, share, case.status, case.error,
+                               case.scene_dict)
+        if n > 1:
+            summary["batch"] = {"size": n, "position": k, "wall_time_s": wall, "graph": solver.graph is not None}
+        if ck is not None:
+            summary["restarted_from"] = {"file": str(ck.path), "time": ck.time, "steps": ck.steps}
+        write_summary(case.out / "summary.json", summary)
+        summaries.append(summary)
+    interrupted = [case for case in cases if case.status == "interrupted"]
+    if interrupted:
+        raise KeyboardInterrupt(interrupted[0].error + f" (results so far in {interrupted[0].out})")
+    return summaries
+
+
 def run_scene(scene, out_dir: str | Path | None = None, device: str | None = None, force: bool = False,
               progress: bool = True, scene_dict: dict | None = None, probe=None,
               restart: str | Path | None = None) -> dict:
-    """Run a scene into out_dir; ``probe(solver, "start" | "end")``, if given, is called after the t = 0
-    priming step and after the last step (also after a fault), e.g. to read back state (sweep metrics).
-    ``restart``: a checkpoint.h5 of this scene to continue from, into the output folder that holds the run's
-    results (default: the checkpoint's folder), whose history and frames are continued (no "start" probe)."""
-    ck = None
-    if restart is not None:  # all checks before any kernel runs
-        ck = checkpoint.read(restart)
-        checkpoint.check_scene(ck, scene)
-        out = Path(out_dir) if out_dir is not None else Path(restart).parent
-    else:
-        out = Path(out_dir if out_dir is not None else scene.output.dir)
-        prepare_out_dir(out, force)
-    cols = history_columns(scene)
-
-    def writers():
-        return (HistoryWriter(out / "history.csv", cols, resume_rows=ck.n_history_rows if ck else None),
-                FrameWriter(out, scene.output.format, resume_frames=ck.n_frames if ck else None)
-                if scene.output.every > 0 else None)
-
-    if ck is not None:  # the results to continue must be there before any kernel runs
-        try:
-            history, frames = writers()
-        except (ValueError, OSError) as e:
-            raise checkpoint.CheckpointError(f"{restart}: cannot continue the results in {out}: {e}") from None
-    solver = Solver(scene, device)
-    if ck is None:
-        history, frames = writers()
-    else:
-        checkpoint.restore(ck, solver)
-    fields = [f for f in scene.output.fields if f != "temperature" or solver.has_temperature()]
-    n_rows = ck.n_history_rows if ck else 0
-
-    def frame(t):
-        if frames is not None and (not frames.times or t > frames.times[-1]):
-            particles = {"points": solver.p.x.numpy(), "data": solver.fields(fields)} if solver.p else None
-            frames.write(t, particles, solver.mesh_frame(fields))
-
-    def row(t, tot, dt):
-        nonlocal n_rows
-        history.append(history_row(scene, solver, tot, t, dt))
-        n_rows += 1
-
-    ck_every = scene.output.checkpoint_every
-    if ck is None:
-        solver.prime()  # compiles and loads the kernels; B and effective masses at t = 0
-        tot0 = solver.body_totals()
-        row(0.0, tot0, 0.0)
-        frame(0.0)
-        if probe is not None:
-            probe(solver, "start")
-        t_done, wall0, next_ck = 0.0, 0.0, ck_every if ck_every > 0 else math.inf
-    else:
-        tot0, t_done, wall0 = ck.tot0, ck.time, ck.wall_time_s
-        next_ck = (math.floor(t_done / ck_every + 1e-9) + 1) * ck_every if ck_every > 0 else math.inf
-    bar = _Progress(scene.scene.end_time, progress)
-    status, error = "completed", None
-    t_wall = time.perf_counter()
-    tot = solver.body_totals() if ck is not None else tot0
-    try:
-        for t_stop, is_hist, is_frame in stop_times(scene.scene.end_time, scene.output.every, scene.output.history_every):
-            if t_stop <= t_done:  # a restart: done before the checkpoint
-                continue
-            c0 = solver.time()
-            s0 = solver.steps()
-            solver.advance_to(t_stop)
-            tot = solver.body_totals()
-            dt_mean = (t_stop - c0) / max(1, solver.steps() - s0)
-            if is_hist:
-                row(t_stop, tot, dt_mean)
-            if is_frame:
-                frame(t_stop)
-            if t_stop >= next_ck * (1 - 1e-12) or (ck_every > 0 and t_stop == scene.scene.end_time):
-                # at a stop (velocities synchronised), after its row and frame: taking it changes nothing
-                next_ck = (math.floor(t_stop / ck_every + 1e-9) + 1) * ck_every
-                checkpoint.write(out / checkpoint.NAME, solver, tot0, scene, t_stop,
-                                 frames.n_frames if frames else 0, n_rows, next_ck,
-                                 wall0 + time.perf_counter() - t_wall)
-            bar.update(t_stop, solver.steps())
-    except SimulationFault as e:
-        status, error = "failed", str(e)
-        tot = solver.body_totals()
-        frame(solver.time())
-    except KeyboardInterrupt:  # Ctrl-C: say so in the summary (the state may be mid-step: no totals, no frame)
-        status, error = "interrupted", f"interrupted at t = {solver.time():.6g} s"
-    finally:
-        bar.close()
-        wall = wall0 + time.perf_counter() - t_wall
-        history.close()
-        if frames is not None:
-            frames.close()
-    if probe is not None:
-        probe(solver, "end")
-    summary = make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict)
-    if ck is not None:
-        summary["restarted_from"] = {"file": str(ck.path), "time": ck.time, "steps": ck.steps}
-    write_summary(out / "summary.json", summary)
-    if status == "interrupted":
-        raise KeyboardInterrupt(error + f" (results so far in {out})")
-    if error:
-        raise SimulationFault(error + f" (results so far in {out})")
+    """Run a scene into out_dir (run_scenes with one scene); ``probe(solver, "start" | "end")``, if given, is
+    called after the t = 0 priming step and after the last step (also after a fault), e.g. to read back state
+    (sweep metrics). ``restart``: a checkpoint.h5 of this scene to continue from, into the output folder that
+    holds the run's results (default: the checkpoint's folder), whose history and frames are continued (no
+    "start" probe). A run that goes unstable raises SimulationFault after writing its results."""
+    summary = run_scenes([scene], [out_dir], device, force, progress, [scene_dict], [probe], restart)[0]
+    if summary["status"] == "failed":
+        out = out_dir if out_dir is not None else Path(restart).parent if restart is not None else scene.output.dir
+        raise SimulationFault(summary["error"] + f" (results so far in {out})")
     return summary
 
 

@@ -317,40 +317,49 @@ class Solver:
 
     def fields(self, names) -> dict:
         """Host copies of the named output fields of the particles (numpy)."""
-        p = self.p
-        out = {}
-        if p is None:
-            return out
-        getters = {
-            "velocity": lambda: p.v.numpy(), "pressure": lambda: p.pres.numpy(),
-            "plastic_strain": lambda: p.eps_p.numpy(), "density": lambda: p.mass.numpy() / p.vol.numpy(),
-            "stress": lambda: _stress(p.dev.numpy(), p.pres.numpy()), "effective_mass": lambda: p.meff.numpy(),
-            "internal_energy": lambda: p.energy.numpy(), "body": lambda: p.body.numpy(),
-            "material": lambda: p.mat_id.numpy(), "neighbours": lambda: p.count.numpy(),
-        }
-        if p.temp.shape[0]:
-            getters["temperature"] = lambda: p.temp.numpy()
-        for name in names:
-            if name in getters:
-                out[name] = getters[name]()
-        return out
+        return particle_fields(self.p, names)
 
     def mesh_frame(self, names) -> dict | None:
         """The mesh block of a frame (FrameWriter's layout), or None without mesh bodies."""
-        m = self.mesh
-        if m is None:
-            return None
-        cells = {
-            "pressure": lambda: m.pres.numpy(), "plastic_strain": lambda: m.eps_p.numpy(),
-            "density": lambda: m.cell_mass.numpy() / m.vol.numpy(), "stress": lambda: _stress(m.dev.numpy(), m.pres.numpy()),
-            "internal_energy": lambda: m.energy.numpy(), "material": lambda: m.mat_id.numpy(),
-            "body": lambda: m.cell_body.numpy(),
-        }
-        if m.temp.shape[0]:
-            cells["temperature"] = lambda: m.temp.numpy()
-        point_data = {"velocity": m.v.numpy()} if "velocity" in names else {}
-        return {"points": m.x.numpy(), "cell_start": m.connectivity[0], "cell_nodes": m.connectivity[1],
-                "point_data": point_data, "cell_data": {k: f() for k, f in cells.items() if k in names}}
+        return mesh_frame(self.mesh, names)
+
+
+def particle_fields(p, names) -> dict:
+    """Host copies of the named output fields of particles p (a run's Particles, or one scene's view of them)."""
+    out = {}
+    if p is None:
+        return out
+    getters = {
+        "velocity": lambda: p.v.numpy(), "pressure": lambda: p.pres.numpy(),
+        "plastic_strain": lambda: p.eps_p.numpy(), "density": lambda: p.mass.numpy() / p.vol.numpy(),
+        "stress": lambda: _stress(p.dev.numpy(), p.pres.numpy()), "effective_mass": lambda: p.meff.numpy(),
+        "internal_energy": lambda: p.energy.numpy(), "body": lambda: p.body.numpy(),
+        "material": lambda: p.mat_id.numpy(), "neighbours": lambda: p.count.numpy(),
+    }
+    if p.temp.shape[0]:
+        getters["temperature"] = lambda: p.temp.numpy()
+    for name in names:
+        if name in getters:
+            out[name] = getters[name]()
+    return out
+
+
+def mesh_frame(m, names) -> dict | None:
+    """The mesh block of a frame (FrameWriter's layout) of mesh m (a run's MeshCells or one scene's view),
+    or None without mesh bodies."""
+    if m is None:
+        return None
+    cells = {
+        "pressure": lambda: m.pres.numpy(), "plastic_strain": lambda: m.eps_p.numpy(),
+        "density": lambda: m.cell_mass.numpy() / m.vol.numpy(), "stress": lambda: _stress(m.dev.numpy(), m.pres.numpy()),
+        "internal_energy": lambda: m.energy.numpy(), "material": lambda: m.mat_id.numpy(),
+        "body": lambda: m.cell_body.numpy(),
+    }
+    if m.temp.shape[0]:
+        cells["temperature"] = lambda: m.temp.numpy()
+    point_data = {"velocity": m.v.numpy()} if "velocity" in names else {}
+    return {"points": m.x.numpy(), "cell_start": m.connectivity[0], "cell_nodes": m.connectivity[1],
+            "point_data": point_data, "cell_data": {k: f() for k, f in cells.items() if k in names}}
 
 
 def _stress(dev, pres):

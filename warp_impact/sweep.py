@@ -298,30 +298,12 @@ def _quiet_warp() -> None:
         wp.config.log_level = wp.LOG_WARNING
 
 
-def run_case(spec: dict) -> dict:
-    """Run one case in a scratch folder; returns what the sweep commits (summary, history text, metrics)."""
+def run_cases(specs: list) -> list:
+    """Run one case, or several as one batch (warp_impact/batch.py), in a scratch folder; one payload per case
+    (summary, history text, metrics: what the sweep commits). A batch's case_time_s is the batch's whole time
+    divided by its size."""
     _quiet_warp()
-    from .runner import run_scene
-    from .solver import SimulationFault
-
-    t0 = time.perf_counter()
-    scene = _case_scene(spec)
-    snaps = {}
-    if spec["scratch"]:
-        Path(spec["scratch"]).mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"case-{spec['id']}-", dir=spec["scratch"]) as tmp:
-        try:
-            run_scene(scene, tmp, progress=False, probe=_prober(spec, snaps))
-        except SimulationFault:
-            pass  # the summary says "failed" and why; the row keeps it
-        return _payload(spec, scene, snaps, Path(tmp), time.perf_counter() - t0)
-
-
-def run_batch_cases(specs: list) -> list:
-    """Run cases as one batch (warp_impact/batch.py); one payload per case, as run_case's. A case's
-    case_time_s is the batch's whole time divided by its size."""
-    _quiet_warp()
-    from .batch import run_batch
+    from .runner import run_scenes
 
     t0 = time.perf_counter()
     scenes = [_case_scene(s) for s in specs]
@@ -329,11 +311,16 @@ def run_batch_cases(specs: list) -> list:
     scratch = specs[0]["scratch"]
     if scratch:
         Path(scratch).mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix=f"batch-{specs[0]['id']}-", dir=scratch) as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"case-{specs[0]['id']}-", dir=scratch) as tmp:
         outs = [Path(tmp) / s["id"] for s in specs]
-        run_batch(scenes, outs, probes=[_prober(s, sn) for s, sn in zip(specs, snaps)])
+        run_scenes(scenes, outs, probes=[_prober(s, sn) for s, sn in zip(specs, snaps)])
         per_case = (time.perf_counter() - t0) / len(specs)
         return [_payload(s, sc, sn, out, per_case) for s, sc, sn, out in zip(specs, scenes, snaps, outs)]
+
+
+def run_case(spec: dict) -> dict:
+    """One case alone (run_cases of one)."""
+    return run_cases([spec])[0]
 
 
 def batches(sw: Sweep, todo: list, size: int) -> list:
@@ -359,7 +346,7 @@ def batches(sw: Sweep, todo: list, size: int) -> list:
 
 def _run_group(specs: list) -> list:
     """A worker's task: one case, or a batch of them."""
-    return run_batch_cases(specs) if len(specs) > 1 else [run_case(specs[0])]
+    return run_cases(specs)
 
 
 # --------------------------------------------------------------------------- committing and collecting

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from warp_impact.cli import main
-from warp_impact.solver import Solver
+from warp_impact.batch import Batch
 
 FAST = ["--set", "body.bar.spacing=0.635e-3", "--set", "scene.end_time=20e-6", "--set", "output.every=0.2e-6",
         "--quiet"]
@@ -34,22 +34,21 @@ CASES = {
 
 def inject(monkeypatch, how):
     """Corrupt the state before the 3rd stop (after rows and frames were written); returns where."""
-    real = Solver.advance_to
-    calls = [0]
+    real = Batch.step
     where = {}
 
-    def advance(self, t):
-        calls[0] += 1
-        if calls[0] == 3:
+    def step(batch, n):  # the driver's chunks of steps: the first one from the 2nd stop (2e-7 s) on
+        self = batch.solver
+        if "x" not in where and self.time() >= 2e-7 * (1 - 1e-12):
             arr = self.p.v if how == "nan" else self.mesh.v
             v = arr.numpy()
             k = 7 if how == "nan" else len(v) // 2
             v[k] = np.nan if how == "nan" else [0.0, -2.0e5]  # -2e5 m/s: crosses its cells within a few steps
             arr.assign(v)
             where["x"] = (self.p or self.mesh).x.numpy()[k]
-        return real(self, t)
+        return real(batch, n)
 
-    monkeypatch.setattr(Solver, "advance_to", advance)
+    monkeypatch.setattr(Batch, "step", step)
     return where
 
 
