@@ -115,6 +115,7 @@ def make_constitutive(scalar, module: str, mixture: bool = False) -> SimpleNames
     # Constants are closure floats: an inline literal expression such as
     # scalar(4.0 / 3.0) is evaluated in float32 by Warp's code generator.
     four_thirds = 4.0 / 3.0
+    two_thirds = 2.0 / 3.0
 
     class Material:
         rho0: scalar  # reference density (kg/m3)
@@ -259,6 +260,22 @@ def make_constitutive(scalar, module: str, mixture: bool = False) -> SimpleNames
         )
 
     @func
+    def equivalent_rate(dxx: scalar, dyy: scalar, dxy: scalar, dzz: scalar) -> scalar:
+        """The equivalent strain rate sqrt(2/3 D':D') of the deformation rate D (dzz: the out-of-plane or hoop
+        rate): the rate the flow stress sees (both methods)."""
+        third = (dxx + dyy + dzz) / scalar(3.0)
+        a = dxx - third
+        b = dyy - third
+        c = dzz - third
+        return wp.sqrt(scalar(two_thirds) * (a * a + b * b + c * c + scalar(2.0) * dxy * dxy))
+
+    @func
+    def heated(mat: Material, t: scalar, w_plastic: scalar, w_other: scalar) -> scalar:
+        """The temperature after a step that did specific plastic work w_plastic (of which the Taylor-Quinney
+        fraction heats) and other dissipated specific work w_other (the mesh viscosity's -q dV / m)."""
+        return t + (mat.taylor_quinney * w_plastic + w_other) / mat.specific_heat
+
+    @func
     def radial_return(mat: Material, s_trial: vec3, y: scalar) -> vec3:
         """Returns (scale, d_eps_p, y_used): S_new = scale * S_trial.
 
@@ -291,6 +308,8 @@ def make_constitutive(scalar, module: str, mixture: bool = False) -> SimpleNames
         sound_speed=sound_speed,
         yield_stress=yield_stress,
         deviator_norm2=deviator_norm2,
+        equivalent_rate=equivalent_rate,
+        heated=heated,
         update_deviator=update_deviator,
         radial_return=radial_return,
         artificial_viscosity=artificial_viscosity,

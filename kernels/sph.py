@@ -155,7 +155,6 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
     mat33 = wp.types.matrix((3, 3), scalar)
     w_fn, dw_fn = kernel_w(scalar, module)
     two_pi = scalar(2.0 * math.pi)
-    two_thirds = 2.0 / 3.0
 
     def func(f):
         return wp.func(f, module=module)
@@ -372,13 +371,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         rho_mid = scalar(2.0) * m / (v_old + v_new)
         s_old = dev[i]
         s_trial = cm.update_deviator(mat, s_old, l00, l11, dxy, dzz, spin, dt)
-        third = theta / scalar(3.0)
-        ddev = vec3(l00 - third, l11 - third, dxy)
-        dzz_dev = dzz - third
-        rate_eq = wp.sqrt(
-            scalar(two_thirds)
-            * (ddev[0] * ddev[0] + ddev[1] * ddev[1] + dzz_dev * dzz_dev + scalar(2.0) * dxy * dxy)
-        )
+        rate_eq = cm.equivalent_rate(l00, l11, dxy, dzz)
         t_i = scalar(0.0)
         if wp.static(use_temperature):
             t_i = temp[i]
@@ -405,7 +398,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         w_plastic[i] = w_plastic[i] + dwp
         peak_p[i] = wp.max(peak_p[i], p_new)
         if wp.static(heating):
-            t_new = t_i + mat.taylor_quinney * dwp / mat.specific_heat
+            t_new = cm.heated(mat, t_i, dwp, scalar(0.0))
             temp[i] = t_new
             peak_t[i] = wp.max(peak_t[i], t_new)
         c_i = cm.sound_speed(mat, rho_new)

@@ -62,7 +62,6 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
     vec2 = wp.types.vector(2, scalar)
     vec3 = wp.types.vector(3, scalar)
     pi_third = math.pi / 3.0
-    two_thirds = 2.0 / 3.0
 
     def func(f):
         return wp.func(f, module=module)
@@ -250,10 +249,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         spin = scalar(0.5) * (l01 - l10)
         s_old = dev[c]
         s_trial = cm.update_deviator(mat, s_old, l00, l11, dxy, dzz, spin, dt)
-        tr3 = (l00 + l11 + dzz) / scalar(3.0)
-        dzd = dzz - tr3
-        rate_eq = wp.sqrt(scalar(two_thirds) * ((l00 - tr3) * (l00 - tr3) + (l11 - tr3) * (l11 - tr3) + dzd * dzd
-                                                + scalar(2.0) * dxy * dxy))
+        rate_eq = cm.equivalent_rate(l00, l11, dxy, dzz)
         t_c = scalar(0.0)
         if wp.static(use_temperature):
             t_c = temp[c]
@@ -287,7 +283,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         peak_p[c] = wp.max(peak_p[c], p_new)
         if wp.static(heating):
             # plastic work and the viscous work -q dV both heat (SEED_DIGEST eq. 1.11)
-            t_new = t_c + (mat.taylor_quinney * dwp - qm * dvol / m) / mat.specific_heat  # the q of the energy update
+            t_new = cm.heated(mat, t_c, dwp, -qm * dvol / m)  # the q of the energy update
             temp[c] = t_new
             peak_t[c] = wp.max(peak_t[c], t_new)
         # corner forces
