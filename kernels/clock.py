@@ -96,13 +96,18 @@ def choose_dt(clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int)):
 def choose_dt_local(clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int)):
     """Local time stepping: the base step dt0 (nodes, particles and level-0 cells) is chosen at the start
     of each cycle of 2^LEVELS steps and kept through it; a cycle ends at or before the next stop.
-    One scene only (batches refuse local steps)."""
-    if counters[SUBSTEP] != 0:
-        clock[DT_NEXT] = clock[DT_HALF]
+    One thread per scene: each scene has its own cycle (its substep counts its own steps)."""
+    s = wp.tid()
+    c = s * N_CLOCK
+    k = s * N_COUNTERS
+    if held(clock, counters, s):  # waiting at its stop: the cycle's base candidate stays that of its run
+        clock[c + DT_NEXT] = wp.float64(0.0)
+    elif counters[k + SUBSTEP] != 0 and counters[k + FAULT] == FAULT_NONE:  # a fault stops the clock (step_to_stop)
+        clock[c + DT_NEXT] = clock[c + DT_HALF]
     else:
-        clock[DT_BASE_CAND] = clock[DT_CAND]  # every cell updated at substep 0: their levels are set from it
-        clock[DT_NEXT] = step_to_stop(clock, counters, wp.float64(float(1 << LEVELS)), 0, 0)
-    clock[DT_CAND] = wp.float64(1.0e30)
+        clock[c + DT_BASE_CAND] = clock[c + DT_CAND]  # every cell updated at substep 0: their levels are set from it
+        clock[c + DT_NEXT] = step_to_stop(clock, counters, wp.float64(float(1 << LEVELS)), c, k)
+    clock[c + DT_CAND] = wp.float64(1.0e30)
 
 
 @wp.kernel(module=MODULE)

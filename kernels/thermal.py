@@ -115,8 +115,8 @@ changed while n_sub <= n_max. The stage launches n_max substeps; those of
 index >= n_sub return at once: the launch list is static and the step stays
 capturable in a graph, with no host round trip. In a batch (kernels/clock.py)
 each scene has its own th_clock slots (th_clock[s * N_TH_CLOCK + slot]) and so
-its own substep count; particles find their scene in the ``scene`` array
-(empty in an ordinary run); cells are never batched (scene 0).
+its own substep count; particles, cells and contact points find their scene
+in their ``scene`` arrays (empty in an ordinary run).
 """
 
 import functools
@@ -393,6 +393,7 @@ def build_thermal(scalar, axisym: bool):
         corner_w: wp.array(dtype=vec2),
         cell_lsq: wp.array(dtype=mat22),
         th_clock: wp.array(dtype=wp.float64),
+        cell_scene: wp.array(dtype=int),
     ):
         """Face conductances and corrections at x^n (once per mechanical step), the inverse least-squares
         matrix of the cell's gradient over its face neighbours, and the cell's explicit limit C / sum G."""
@@ -431,13 +432,15 @@ def build_thermal(scalar, axisym: bool):
         cell_lsq[a] = inv
         if total > scalar(0.0):
             dt = wp.float64(scalar(correction_margin) * cell_mass[a] * props[mat_id[a]][1] / total)
-            if dt < th_clock[TH_DT_MIN]:
-                wp.atomic_min(th_clock, TH_DT_MIN, dt)
+            t0 = scene_of(cell_scene, a) * N_TH_CLOCK
+            if dt < th_clock[t0 + TH_DT_MIN]:
+                wp.atomic_min(th_clock, t0 + TH_DT_MIN, dt)
 
     @kernel
     def cell_gradient(
         substep: int,
         th_clock: wp.array(dtype=wp.float64),
+        cell_scene: wp.array(dtype=int),
         cell_start: wp.array(dtype=int),
         corner_nbr: wp.array(dtype=int),
         centre: wp.array(dtype=wp.vec2d),
@@ -448,7 +451,7 @@ def build_thermal(scalar, axisym: bool):
     ):
         """Least-squares gradient over the face neighbours (exact for linear fields)."""
         a = wp.tid()
-        if not active(substep, th_clock, 0):
+        if not active(substep, th_clock, scene_of(cell_scene, a)):
             return
         ta = temp[a]
         r = vec2()
@@ -463,6 +466,7 @@ def build_thermal(scalar, axisym: bool):
     def cell_flux(
         substep: int,
         th_clock: wp.array(dtype=wp.float64),
+        cell_scene: wp.array(dtype=int),
         cell_start: wp.array(dtype=int),
         corner_nbr: wp.array(dtype=int),
         corner_g: wp.array(dtype=scalar),
@@ -475,7 +479,7 @@ def build_thermal(scalar, axisym: bool):
         heat: wp.array(dtype=scalar),
     ):
         a = wp.tid()
-        if not active(substep, th_clock, 0):
+        if not active(substep, th_clock, scene_of(cell_scene, a)):
             return
         ta = temp[a]
         ga = grad[a]
@@ -493,6 +497,7 @@ def build_thermal(scalar, axisym: bool):
     def cell_temperature(
         substep: int,
         th_clock: wp.array(dtype=wp.float64),
+        cell_scene: wp.array(dtype=int),
         mat_id: wp.array(dtype=int),
         props: wp.array(dtype=vec2),
         cell_mass: wp.array(dtype=scalar),
@@ -504,11 +509,12 @@ def build_thermal(scalar, axisym: bool):
         peak_t: wp.array(dtype=scalar),
     ):
         a = wp.tid()
-        if not active(substep, th_clock, 0):
+        sc = scene_of(cell_scene, a)
+        if not active(substep, th_clock, sc):
             return
         cp = props[mat_id[a]][1]
         t_old = temp[a]
-        t_new = t_old + scalar(th_clock[TH_DT_SUB]) * heat[a] / (cell_mass[a] * cp)
+        t_new = t_old + scalar(th_clock[sc * N_TH_CLOCK + TH_DT_SUB]) * heat[a] / (cell_mass[a] * cp)
         if t_fixed.shape[0] > 0:
             if t_fixed[a] > scalar(0.0):
                 t_new = t_fixed[a]
@@ -617,6 +623,7 @@ def build_thermal(scalar, axisym: bool):
     def contact_gather(
         substep: int,  # -1: once per step (always runs)
         th_clock: wp.array(dtype=wp.float64),
+        pt_scene: wp.array(dtype=int),  # the scene of each contact point in a batch, empty otherwise
         grid: wp.uint64,
         radius: float,
         sign: scalar,
@@ -631,13 +638,14 @@ def build_thermal(scalar, axisym: bool):
         """out_k = the facet's own val_k (both parts) + sign * the parts of val_s of the facets s that touch
         point k (gathered: no atomics)."""
         k = wp.tid()
-        if not active(substep, th_clock, 0):  # contacts are never batched: scene 0
+        sc = scene_of(pt_scene, k)
+        if not active(substep, th_clock, sc):
             return
         total = val[k][0] + val[k][1]
         if pt_active[k] == 0:
             out[k] = total
             return
-        q = wp.hash_grid_query(grid, pt_x3[k], radius)
+        q = wp.hash_grid_query(grid, pt_x3[k], radius, sc)  # a batch: its scene's points (kernels/contact.py)
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             if h_a[s] == k:
@@ -650,6 +658,7 @@ def build_thermal(scalar, axisym: bool):
     def contact_rate(
         substep: int,
         th_clock: wp.array(dtype=wp.float64),
+        pt_scene: wp.array(dtype=int),
         n_sph: int,
         h_a: wp.array(dtype=int),
         h_a2: wp.array(dtype=int),
@@ -663,7 +672,7 @@ def build_thermal(scalar, axisym: bool):
         """Q_s = G_s (T_m - T_s) into the facet's element from each of its features (the feature's element
         loses it), at the substep's start temperatures."""
         s = wp.tid()
-        if not active(substep, th_clock, 0):  # contacts are never batched: scene 0
+        if not active(substep, th_clock, scene_of(pt_scene, s)):
             return
         a = h_a[s]
         q = vec2()

@@ -43,7 +43,7 @@ from .constitutive import make_constitutive
 
 # the SPH module's clock and counters are shared by all methods
 from . import clock as ks
-from .clock import LEVELS, SUBSTEP, T_NOW, DT_BASE_CAND
+from .clock import LEVELS, N_CLOCK, N_COUNTERS, SUBSTEP, T_NOW, DT_BASE_CAND, held, scene_of
 from .clock import (DT_CAND, DT_HALF, DT_NEXT, FAULT, FAULT_CELL, FAULT_NODE, FAULT_NONE, FAULT_NONFINITE, FAULT_STEP,
                   FAULT_TANGLED, FROZEN, STEPS)
 
@@ -77,9 +77,10 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
 
     @func
     def impulse_weight(clock: wp.array(dtype=wp.float64), cell_elapsed: wp.array(dtype=scalar), c: int,
-                       lev: int) -> scalar:
-        """Local steps: the kick of a level-lev cell's own step, (elapsed + coming period) / 2."""
-        return scalar(0.5) * (cell_elapsed[c] + scalar(clock[DT_NEXT]) * scalar(float(1 << lev)))
+                       lev: int, c0: int) -> scalar:
+        """Local steps: the kick of a level-lev cell's own step, (elapsed + coming period) / 2 (c0: its scene's
+        clock offset)."""
+        return scalar(0.5) * (cell_elapsed[c] + scalar(clock[c0 + DT_NEXT]) * scalar(float(1 << lev)))
 
     @func
     def half_perp(d: vec2) -> vec2:
@@ -131,6 +132,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         hourglass_stiffness: scalar,
         subzonal: scalar,
         x_ref: wp.array(dtype=wp.vec2d),
+        cell_scene: wp.array(dtype=int),
         # Data in:
         x: wp.array(dtype=wp.vec2d),
         v: wp.array(dtype=vec2),
@@ -166,8 +168,13 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         (cell_impulse), so momentum is counted once whatever the levels.
         """
         c = wp.tid()
+        sc = scene_of(cell_scene, c)
+        if held(clock, counters, sc):
+            return
+        c0 = sc * N_CLOCK
+        k0 = sc * N_COUNTERS
         if wp.static(local):
-            if counters[SUBSTEP] % (1 << cell_level[c]) != 0:
+            if counters[k0 + SUBSTEP] % (1 << cell_level[c]) != 0:
                 return
         s0 = cell_start[c]
         n = cell_start[c + 1] - s0
@@ -192,17 +199,17 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         if wp.static(axisym):
             volume = scalar(wp.float64(pi_third) * mom)
         if area <= scalar(0.0) or volume <= scalar(0.0):
-            if counters[FAULT] == FAULT_NONE:
-                counters[FAULT] = FAULT_TANGLED
-                counters[FAULT_STEP] = counters[STEPS]
-            if counters[FROZEN] == 0:
-                wp.atomic_min(counters, FAULT_CELL, c)
+            if counters[k0 + FAULT] == FAULT_NONE:
+                counters[k0 + FAULT] = FAULT_TANGLED
+                counters[k0 + FAULT_STEP] = counters[k0 + STEPS]
+            if counters[k0 + FROZEN] == 0:
+                wp.atomic_min(counters, k0 + FAULT_CELL, c)
             return
         cx = cx / (scalar(6.0) * area)
         cy = cy / (scalar(6.0) * area)
-        dt = scalar(clock[DT_HALF])
+        dt = scalar(clock[c0 + DT_HALF])
         if wp.static(local):
-            dt = scalar(clock[T_NOW] - cell_t_last[c])
+            dt = scalar(clock[c0 + T_NOW] - cell_t_last[c])
         # velocity gradient and hoop rate
         l00 = scalar(0.0)
         l01 = scalar(0.0)
@@ -440,18 +447,19 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
             lmin = wp.min(lmin, scalar(2.0) * dist)
         speed = c_s * (scalar(1.0) + av_linear) + scalar(2.0) * av_quadratic * av_quadratic * lmin * wp.max(-theta, scalar(0.0))
         dt_c = wp.float64(lmin / (speed + wp.length(vbar)))
-        if dt_c < clock[DT_CAND]:
-            wp.atomic_min(clock, DT_CAND, dt_c)
+        if dt_c < clock[c0 + DT_CAND]:
+            wp.atomic_min(clock, c0 + DT_CAND, dt_c)
         if wp.static(local):
             cell_dt[c] = scalar(dt_c)
             cell_elapsed[c] = dt
-            cell_t_last[c] = clock[T_NOW]
+            cell_t_last[c] = clock[c0 + T_NOW]
             for k in range(n):
                 corner_x_prev[s0 + k] = x[cell_nodes[s0 + k]]
 
     @kernel
     def cell_impulse(
         cell_start: wp.array(dtype=int),
+        cell_scene: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         counters: wp.array(dtype=int),
         cell_dt: wp.array(dtype=scalar),
@@ -468,17 +476,22 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         cycle: l = floor(log2(dt_cell / dt_min)), 0..LEVELS, so that its step 2^l dt0 stays stable.
         """
         c = wp.tid()
-        if counters[SUBSTEP] == 0:
-            ratio = wp.float64(cell_dt[c]) / clock[DT_BASE_CAND]
+        sc = scene_of(cell_scene, c)
+        if held(clock, counters, sc):
+            return
+        c0 = sc * N_CLOCK
+        k0 = sc * N_COUNTERS
+        if counters[k0 + SUBSTEP] == 0:
+            ratio = wp.float64(cell_dt[c]) / clock[c0 + DT_BASE_CAND]
             lev0 = int(0)
             for l in range(LEVELS):
                 if ratio >= wp.float64(float(2 << l)):
                     lev0 = l + 1
             cell_level[c] = lev0
         lev = cell_level[c]
-        if counters[SUBSTEP] % (1 << lev) != 0:
+        if counters[k0 + SUBSTEP] % (1 << lev) != 0:
             return
-        w = impulse_weight(clock, cell_elapsed, c, lev)
+        w = impulse_weight(clock, cell_elapsed, c, lev, c0)
         for k in range(cell_start[c], cell_start[c + 1]):
             corner_impulse[k] = corner_force[k] * w
 
@@ -492,6 +505,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         hg_power: wp.array(dtype=scalar),
         corner_hg: wp.array(dtype=vec2),
         v: wp.array(dtype=vec2),
+        cell_scene: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         counters: wp.array(dtype=int),
         cell_level: wp.array(dtype=int),
@@ -505,12 +519,16 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         what the forces took from the kinetic energy, so they exchange energy without creating any (with
         v^(n-1/2) alone the exchange gained |F|^2 kick^2 / 2m every step)."""
         c = wp.tid()
-        kick = scalar(wp.float64(0.5) * (clock[DT_HALF] + clock[DT_NEXT]))
+        sc = scene_of(cell_scene, c)
+        if held(clock, counters, sc):
+            return
+        c0 = sc * N_CLOCK
+        kick = scalar(wp.float64(0.5) * (clock[c0 + DT_HALF] + clock[c0 + DT_NEXT]))
         if wp.static(local):  # only the cells whose impulse the nodes took in this base step
             lev = cell_level[c]
-            if counters[SUBSTEP] % (1 << lev) != 0:
+            if counters[sc * N_COUNTERS + SUBSTEP] % (1 << lev) != 0:
                 return
-            kick = impulse_weight(clock, cell_elapsed, c, lev)
+            kick = impulse_weight(clock, cell_elapsed, c, lev, c0)
         p_new = scalar(0.0)
         for k in range(cell_start[c], cell_start[c + 1]):
             p_new -= wp.dot(corner_hg[k], v[cell_nodes[k]])
@@ -530,6 +548,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         on_axis: wp.array(dtype=int),
         wall_point: wp.array(dtype=wp.vec2d),
         wall_normal: wp.array(dtype=wp.vec2d),
+        node_scene: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         # Data in:
         corner_force: wp.array(dtype=vec2),
@@ -543,8 +562,13 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         """Gather the corner forces of node k (no atomics), kick, drift, rigid walls; nodes on the
         axis of an axisymmetric body stay on it (v_r = 0: the symmetry condition)."""
         k = wp.tid()
+        sc = scene_of(node_scene, k)
+        if held(clock, counters, sc):
+            return
+        c0 = sc * N_CLOCK
+        k0 = sc * N_COUNTERS
         m = node_mass[k]
-        dt_new = clock[DT_NEXT]
+        dt_new = clock[c0 + DT_NEXT]
         dv = vec2()
         if wp.static(local):
             # the impulses of the cells that updated in this base step (zero otherwise), used once
@@ -556,15 +580,16 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
             f = vec2()
             for c in range(node_start[k], node_start[k + 1]):
                 f += corner_force[node_corners[c]]
-            dv = f * (scalar(wp.float64(0.5) * (clock[DT_HALF] + dt_new)) / m)
+            dv = f * (scalar(wp.float64(0.5) * (clock[c0 + DT_HALF] + dt_new)) / m)
         vk = v[k] + dv
         if wp.static(axisym):
             if on_axis[k] != 0:
                 vk = vec2(vk[0], scalar(0.0))
         xk = x[k] + wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])) * dt_new
-        if wall_point.shape[0] > 0:
+        if wall_point.shape[0] > 0:  # a batch: each scene has the same number of walls, scene after scene
+            n_walls = wall_point.shape[0] // (clock.shape[0] // N_CLOCK)
             xw, vw = ks.rigid_walls(xk, wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])), wp.float64(0.0),
-                                    wall_point, wall_normal, dt_new, 0, wall_point.shape[0])
+                                    wall_point, wall_normal, dt_new, sc * n_walls, n_walls)
             v_wall = vec2(scalar(vw[0]), scalar(vw[1]))
             impulse[k] = impulse[k] + (v_wall - vk) * m
             xk = xw
@@ -573,11 +598,11 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
             x[k] = xk
             v[k] = vk
         else:
-            if counters[FAULT] == FAULT_NONE:
-                counters[FAULT] = FAULT_NONFINITE
-                counters[FAULT_STEP] = counters[STEPS]
-            if counters[FROZEN] == 0:
-                wp.atomic_min(counters, FAULT_NODE, k)
+            if counters[k0 + FAULT] == FAULT_NONE:
+                counters[k0 + FAULT] = FAULT_NONFINITE
+                counters[k0 + FAULT_STEP] = counters[k0 + STEPS]
+            if counters[k0 + FROZEN] == 0:
+                wp.atomic_min(counters, k0 + FAULT_NODE, k)
 
     @kernel
     def node_totals(

@@ -183,7 +183,7 @@ def test_mixture_solve_converges_over_1000_m_s_impact_states(rule, precision, de
     mats, table, ids = mh.device_table(sc, scalar, device)
     rho, e = _impact_states(sc.material("mix_equilibrium").density)
     p, _, _, it = mh.device_states(mats, table, ids[rule], rho, e, scalar, device)
-    stats = mats.mix_stats.numpy()
+    stats = mats.mix_stats.numpy().reshape(-1, cc.N_MIX_STATS)[ids[rule]]  # per material (materials.py)
     assert np.all(it >= 0) and stats[cc.MIX_NONCONVERGED] == 0
     assert it.max() <= 8 < cc.MIX_MAX_ITER
     if rule == "mix_equilibrium":
@@ -275,7 +275,7 @@ def test_a_solve_without_a_solution_is_counted_as_nonconverged(device):
     rho = rho0 * np.array([1.1, 4.5, 5.0, 1.2])
     _, _, _, it = mh.device_states(mats, table, ids["mix_additive"], rho, np.zeros(4), wp.float64, device)
     assert list(it) == [it[0], -cc.MIX_MAX_ITER, -cc.MIX_MAX_ITER, it[3]] and it[0] > 0 and it[3] > 0
-    stats = mats.mix_stats.numpy()
+    stats = mats.mix_stats.numpy().reshape(-1, cc.N_MIX_STATS)[ids["mix_additive"]]  # per material (materials.py)
     assert stats[cc.MIX_NONCONVERGED] == 2 and stats[cc.MIX_ITER_MAX] == cc.MIX_MAX_ITER
 
 

@@ -82,7 +82,8 @@ def test_every_array_is_model_state_or_scratch():
 
     for kind in (st.Particles, st.MeshCells):
         arrays = {f.name for f in dataclasses.fields(kind) if "wp.array" in str(f.type) or f.type == "wp.array"}
-        arrays -= {"materials", "scene"}  # built from the scene: structs and the batch's scene index
+        arrays -= {"materials", "scene", "cell_scene", "node_scene"}  # built from the scene: structs and the
+        #                                                                 batch's scene indices
         named = st.MODEL_ARRAYS[kind] + st.STATE_ARRAYS[kind] + st.SCRATCH_ARRAYS[kind]
         assert sorted(named) == sorted(set(named)), f"{kind.__name__}: an array named twice"
         assert set(named) == arrays, f"{kind.__name__}: {sorted(arrays ^ set(named))}"

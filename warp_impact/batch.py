@@ -72,15 +72,6 @@ def unbatchable(scene, device: str | None = None) -> str | None:
     why = on_cuda_refused(device or scene.scene.device)
     if why:
         return why
-    f = features(scene)
-    if f.wilkins:
-        return "Wilkins bodies are not batched (SPH bodies only)"
-    if f.contact:
-        return "bodies in contact are not batched (one body per scene, or physics.contact = \"off\")"
-    if f.mixture:
-        return "mixture materials are not batched (their EOS statistics are per run)"
-    if f.local:
-        return "local time steps are not batched"
     if scene.output.every > 0:
         return "frames (output.every > 0) are not written in batches"
     if scene.output.checkpoint_every > 0:

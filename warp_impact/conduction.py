@@ -201,7 +201,7 @@ class ConductionStage:
                               self._of(p, "mat_id"),
                               self._of(p, "vol_next"), self._of(p, "half_spacing"), self._of(m, "mat_id"),
                               self._of(m, "x"), a.centre, self._of(p, "x"), a.pair_g, a.facet], device=d)
-            wp.launch(K.contact_gather, c.n, inputs=[-1, th_clock, c.grid.id, c.r_heat, self.KT.scalar(1.0), c.active,
+            wp.launch(K.contact_gather, c.n, inputs=[-1, th_clock, c.scene, c.grid.id, c.r_heat, self.KT.scalar(1.0), c.active,
                                                      c.x3, c.h_a, c.h_a2, a.pair_g, a.point_g], device=d)
         if p:
             wp.launch(K.sph_limit, p.n,
@@ -211,7 +211,7 @@ class ConductionStage:
             wp.launch(K.cell_conductance, m.n_cells,
                       inputs=[m.cell_start, m.cell_nodes, a.corner_nbr, a.corner_opp, m.mat_id, a.props, m.cell_mass,
                               m.x, a.centre, self._corner_pt, a.point_g, a.corner_g, a.corner_w, a.cell_lsq,
-                              th_clock], device=d)
+                              th_clock, m.cell_scene], device=d)
 
     @property
     def _corner_pt(self):
@@ -226,9 +226,9 @@ class ConductionStage:
         start temperatures)."""
         K, a, p, m, c, d = self.KT, self.a, self.p, self.m, self.c, self.device
         if c:
-            wp.launch(K.contact_rate, c.n, inputs=[k, th_clock, c.n_sph, c.h_a, c.h_a2, c.seg_cell, a.pair_g,
+            wp.launch(K.contact_rate, c.n, inputs=[k, th_clock, c.scene, c.n_sph, c.h_a, c.h_a2, c.seg_cell, a.pair_g,
                                                    self._of(p, "temp"), self._of(m, "temp"), a.pair_q], device=d)
-            wp.launch(K.contact_gather, c.n, inputs=[k, th_clock, c.grid.id, c.r_heat, self.KT.scalar(-1.0), c.active,
+            wp.launch(K.contact_gather, c.n, inputs=[k, th_clock, c.scene, c.grid.id, c.r_heat, self.KT.scalar(-1.0), c.active,
                                                      c.x3, c.h_a, c.h_a2, a.pair_q, a.point_q], device=d)
         if p:
             wp.launch(K.sph_flux, p.n, inputs=[k, p.scene, th_clock, p.mat_id, a.props, p.h, p.x, p.vol, p.vol_next,
@@ -238,12 +238,12 @@ class ConductionStage:
                                                p.bmat, p.nbr, p.count, p.vol_next, a.flux, a.self_term, a.grad,
                                                a.t_prev, p_fixed, a.point_q, p.temp, p.energy, p_peak], device=d)
         if m:
-            wp.launch(K.cell_gradient, m.n_cells, inputs=[k, th_clock, m.cell_start, a.corner_nbr, a.centre,
+            wp.launch(K.cell_gradient, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.cell_start, a.corner_nbr, a.centre,
                                                           a.cell_lsq, m.temp, a.cell_grad], device=d)
-            wp.launch(K.cell_flux, m.n_cells, inputs=[k, th_clock, m.cell_start, a.corner_nbr, a.corner_g,
+            wp.launch(K.cell_flux, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.cell_start, a.corner_nbr, a.corner_g,
                                                       a.corner_w, a.cell_grad, m.temp, self._corner_pt, a.point_q,
                                                       a.heat], device=d)
-            wp.launch(K.cell_temperature, m.n_cells, inputs=[k, th_clock, m.mat_id, a.props, m.cell_mass,
+            wp.launch(K.cell_temperature, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.mat_id, a.props, m.cell_mass,
                                                              a.heat, c_fixed, m.temp, m.energy, c_peak], device=d)
 
     def launch(self, clock):

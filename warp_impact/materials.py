@@ -84,11 +84,13 @@ def material_table(scene, Material, vec2, device, strength_on: bool):
     """Returns (struct array indexed by material id, (T, Y) table array, name -> id).
 
     Kernels built for mixtures (Material.Component exists) get the mixture fields filled; the array then
-    holds ``mix_stats`` (int[N_MIX_STATS]: solves that hit the iteration limit, most iterations used).
+    holds ``mix_stats`` (int[n_materials, N_MIX_STATS]: per material, solves that hit the iteration limit and
+    most iterations used; per material so that a batch's scenes, whose materials are their own, count alone).
     """
     Component = getattr(Material, "Component", None)
     vec4 = wp.types.vector(cc.MAX_COMPONENTS, vec2._wp_scalar_type_)
-    stats = wp.zeros(cc.N_MIX_STATS, dtype=int, device=device) if Component is not None else None
+    stats = wp.zeros(len(scene.materials) * cc.N_MIX_STATS, dtype=int, device=device) if Component is not None \
+        else None
     rows, table, ids, starts, keep = [], [], {}, {}, []
     for m in scene.materials:
         starts[m.name] = len(table)
@@ -100,7 +102,9 @@ def material_table(scene, Material, vec2, device, strength_on: bool):
         if Component is not None:
             s.mix_n = 0
             if m.mixture is not None and len(m.mixture.components) > 1:
-                keep.append(_fill_mixture(s, m, scene, Component, vec4, strength_on, starts, stats, device))
+                row = stats[k * cc.N_MIX_STATS:(k + 1) * cc.N_MIX_STATS]
+                keep.append(_fill_mixture(s, m, scene, Component, vec4, strength_on, starts, row, device))
+                keep.append(row)
         rows.append(s)
     mats = wp.array(rows, dtype=Material, device=device)
     mats.mix_stats, mats.mix_components = stats, keep  # the structs point into these: keep them alive

@@ -30,7 +30,7 @@ from .contact import ContactSet
 from .kernels import sph as ks
 from .kernels import wilkins as kw
 from .conduction import ConductionStage, apply_initial_temperatures
-from .kernels.constitutive import MIX_ITER_MAX, MIX_MAX_ITER, MIX_NONCONVERGED
+from .kernels.constitutive import MIX_ITER_MAX, MIX_MAX_ITER, MIX_NONCONVERGED, N_MIX_STATS
 from .materials import longitudinal_speed
 from .physics import features
 
@@ -88,7 +88,8 @@ class Solver:
                 self.KW = kw.build_wilkins(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.local,
                                            f.mixture)
                 self.mesh = st.build_mesh(scene, self.KW, f.scalar, self.device, f.use_temperature, f.heating,
-                                          f.walls, f.strength, index, f.local)
+                                          f.walls, f.strength, index, f.local, body_scene=body_scene)
+            self.scene_ranges = self._scene_ranges(scenes)
             if scene.initial:
                 apply_initial_temperatures(scene, self.p, self.mesh, index)
             self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric) \
@@ -116,6 +117,27 @@ class Solver:
                 return s
         raise KeyError(f"stage {name!r} is not in this run's step ({', '.join(s.name for s in self.stages)})")
 
+    def _scene_ranges(self, scenes) -> dict:
+        """{"particles" | "nodes" | "cells" | "bodies" | "materials": [(lo, hi) per scene]}: scene k's elements are
+        lo .. hi - 1 of the run's arrays (particles, mesh nodes, mesh cells, bodies of the totals, materials of
+        the material tables), each scene's contiguous and scene after scene (one scene: [(0, n)]; a scene without
+        elements of a kind: (lo, lo)). A batch's SceneView reads its scene's slices through them."""
+        n = len(scenes)
+        b0 = np.cumsum([0] + [len(sc.bodies) for sc in scenes])
+        m0 = np.cumsum([0] + [len(sc.materials) for sc in scenes])
+        out = {"bodies": [(int(b0[k]), int(b0[k + 1])) for k in range(n)],
+               "materials": [(int(m0[k]), int(m0[k + 1])) for k in range(n)]}
+        for kind, sset, name in (("particles", self.p, "scene"), ("nodes", self.mesh, "node_scene"),
+                                 ("cells", self.mesh, "cell_scene")):
+            size = 0 if sset is None else {"particles": getattr(sset, "n", 0), "nodes": getattr(sset, "n_nodes", 0),
+                                            "cells": getattr(sset, "n_cells", 0)}[kind]
+            if sset is None or n == 1 or not size:
+                out[kind] = [(0, size)] + [(size, size)] * (n - 1)
+                continue
+            lo = np.searchsorted(getattr(sset, name).numpy(), np.arange(n + 1))
+            out[kind] = [(int(lo[k]), int(lo[k + 1])) for k in range(n)]
+        return out
+
     def _dt_estimate(self, scene, k: int) -> float:
         """The first step's estimate of scene k of the run (before any stress exists): cfl times the smallest
         element over the fastest signal, or the conduction limit when it is smaller."""
@@ -129,13 +151,14 @@ class Solver:
 
     def _element_sizes(self, k: int = 0):
         """The smallest particle spacing and cell edge (m) of scene k."""
-        if self.p:
-            half = self.p.half_spacing.numpy()
-            if self.p.scene.shape[0]:
-                half = half[self.p.scene.numpy() == k]
-            yield float(2.0 * half.min())
+        lo, hi = self.scene_ranges["particles"][k]
+        if self.p and hi > lo:
+            yield float(2.0 * self.p.half_spacing.numpy()[lo:hi].min())
         if self.mesh:
-            yield float(self.mesh.topology.edge_lengths(self.mesh.x.numpy()).min())
+            lo, hi = self.scene_ranges["cells"][k]
+            if hi > lo:
+                edges = self.mesh.topology.edge_lengths(self.mesh.x.numpy())
+                yield float(edges[(self.mesh.topology.owner >= lo) & (self.mesh.topology.owner < hi)].min())
 
     @property
     def counts(self):
@@ -201,15 +224,17 @@ class Solver:
         with the smallest length (host, once)."""
         if self.p:
             k[ks.FAULT_PARTICLE] = stages.sph.smallest_step_particle(self, s)
-        if self.mesh:
-            k[ks.FAULT_CELL] = int(np.argmin(self.mesh.topology.cell_lengths(self.mesh.x.numpy())))
+        lo, hi = self.scene_ranges["cells"][s]
+        if self.mesh and hi > lo:
+            k[ks.FAULT_CELL] = lo + int(np.argmin(self.mesh.topology.cell_lengths(self.mesh.x.numpy())[lo:hi]))
 
     def _raise_fault(self, c, k):
         raise SimulationFault(self.fault_message(c, k))
 
-    def fault_message(self, c, k, s: int = 0, names=None, first: int = 0) -> str:
-        """The fault of scene s (c, k: its clock and counters): step, time, body and element. In a batch,
-        names are the scene's own body names (by merged body index) and first its first particle's index."""
+    def fault_message(self, c, k, s: int = 0, names=None, first: int | None = None) -> str:
+        """The fault of scene s (c, k: its clock and counters): step, time, body and element, the element's index
+        counted within its scene (scene_ranges). In a batch, names are the scene's own body names (by merged body
+        index); first (optional) its first particle's index."""
         code = int(k[ks.FAULT])
         if code == ks.FAULT_DT_COLLAPSE:
             self._smallest_step_element(k, s)
@@ -228,8 +253,9 @@ class Solver:
             else:
                 b = int(sset.cell_body.numpy()[i])
                 x = sset.x.numpy()[sset.connectivity[1][sset.connectivity[0][i]]]
-            msg += f"; body {names[b]!r}, {what} {i - first if what == 'particle' else i} at x = ({x[0]:.6g}, " \
-                   f"{x[1]:.6g}) m"
+            lo = first if what == "particle" and first is not None else \
+                self.scene_ranges[{"particle": "particles", "cell": "cells", "node": "nodes"}[what]][s][0]
+            msg += f"; body {names[b]!r}, {what} {i - lo} at x = ({x[0]:.6g}, {x[1]:.6g}) m"
         return msg
 
     # -- checkpoint / restart (warp_impact/checkpoint.py) ----------------------
@@ -306,15 +332,18 @@ class Solver:
     def singular_fallbacks(self) -> int:
         return int(self.counters.numpy()[ks.SINGULAR])
 
-    def mixture_stats(self) -> dict:
-        """Mixture EOS solves that hit the iteration limit, and the most iterations one took (all bodies)."""
+    def mixture_stats(self, scene: int | None = None) -> dict:
+        """Mixture EOS solves that hit the iteration limit, and the most iterations one took (all bodies; of
+        scene k of a batch with scene=k: the statistics are kept per material, and a batch's scenes have their
+        own materials)."""
         out = {"nonconverged": 0, "max_iterations": 0, "iteration_limit": MIX_MAX_ITER}
+        lo, hi = (0, len(self.scene.materials)) if scene is None else self.scene_ranges["materials"][scene]
         for s in (self.p, self.mesh):
             st = getattr(s.materials, "mix_stats", None) if s else None
             if st is not None:
-                k = st.numpy()
-                out["nonconverged"] += int(k[MIX_NONCONVERGED])
-                out["max_iterations"] = max(out["max_iterations"], int(k[MIX_ITER_MAX]))
+                k = st.numpy().reshape(-1, N_MIX_STATS)[lo:hi]
+                out["nonconverged"] += int(k[:, MIX_NONCONVERGED].sum())
+                out["max_iterations"] = max(out["max_iterations"], int(k[:, MIX_ITER_MAX].max(initial=0)))
         return out
 
     def fields(self, names) -> dict:

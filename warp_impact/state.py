@@ -253,9 +253,14 @@ class MeshCells:
     connectivity: tuple = ()  # host int32 copies (cell_start, cell_nodes) for output
     topology: object = None  # MeshTopology of all bodies (warp_impact/topology.py): corner, face, boundary maps;
     #                          cell_start, cell_nodes, node_start, node_corners above are its device copies
+    cell_scene: wp.array = None  # int: the scene of each cell in a batch (warp_impact/batch.py); empty otherwise
+    node_scene: wp.array = None  # int: the scene of each node in a batch; empty otherwise
 
 
-def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, strength_on, body_index, local=False):
+def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, strength_on, body_index, local=False,
+               body_scene=None):
+    """All Wilkins cells and nodes of the scene's bodies, body after body (so in a batch scene after scene: each
+    scene's nodes and cells are contiguous). body_scene: in a batch, the scene of each body (by index)."""
     from .mesh import PolyMesh, corner_layout, mesh_for_shape
     from .topology import MeshTopology
 
@@ -332,6 +337,10 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
         connectivity=(cell_start, cell_nodes),
         boundary_edges=topo.boundary_edges,
         topology=topo,
+        cell_scene=zeros(int, 0) if body_scene is None else
+        arr(np.asarray(body_scene, dtype=np.int32)[np.concatenate(cbody)], int),
+        node_scene=zeros(int, 0) if body_scene is None else
+        arr(np.asarray(body_scene, dtype=np.int32)[np.concatenate(nbody)], int),
     )
 
 

@@ -29,7 +29,7 @@ class ChooseDt(Stage):
     def launch(self):
         s = self.s
         if s.features.local:
-            launch(kc.choose_dt_local, 1, s.clocks, device=s.device)
+            launch(kc.choose_dt_local, s.n_scenes, s.clocks, device=s.device)
         else:
             launch(kc.choose_dt, s.n_scenes, s.clocks, device=s.device)
 

@@ -1,0 +1,139 @@
+"""Every effect batched on the CPU (warp_impact/batch.py): Wilkins bodies (global and local time steps), contact
+and heat across contacts between SPH and Wilkins bodies, mixture materials, conduction in cells. Each scene of a
+batch reproduces its one-by-one run bit for bit: positions, velocities, stresses, temperatures, clock, steps,
+counters and body totals at every stop; and so does a batch of one.
+
+Tolerance: none (module docstring of tests/test_batched.py: each scene keeps its own clock, its own neighbour
+and contact candidates in the order of its own run, and is held while it waits). The driver here steps the
+Solver of a batch as batch.run_batch does (per-scene stops, held scenes), so that the kernels' side is tested
+whatever run loop drives them.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import contact_heat_scenes as chs
+from warp_impact import state as st
+from warp_impact.batch import check, merge
+from warp_impact.kernels import clock as kc
+from warp_impact.scene import load_scene, parse_scene_text
+from warp_impact.solver import Solver
+
+NODE_ARRAYS = ("x", "v", "impulse")
+CORNER_ARRAYS = ("corner_force", "corner_hg", "corner_x_prev", "corner_impulse")
+
+
+def run_alone(sc, stops):
+    """The scene alone: (solver, body totals at each stop)."""
+    s = Solver(sc, "cpu")
+    s.prime()
+    rows = []
+    for t in stops:
+        s.advance_to(t)
+        rows.append(s.body_totals())
+    return s, rows
+
+
+def reached(c, k):
+    cs = c[k * kc.N_CLOCK:(k + 1) * kc.N_CLOCK]
+    return cs[kc.T_NOW] >= cs[kc.T_STOP] and cs[kc.DT_HALF] == 0.0
+
+
+def run_together(scs, stops):
+    """The scenes as one batch, each to its own stops (as batch.run_batch steps them): (solver, per scene the
+    body totals at each of its stops)."""
+    check(scs, "cpu")
+    s = Solver(merge(scs), "cpu", batch=scs)
+    s.step()  # t = 0 priming step of every scene
+    n = len(scs)
+    at, rows = [0] * n, [[] for _ in scs]
+    c = s.clock.numpy()
+    for k in range(n):
+        c[k * kc.N_CLOCK + kc.T_STOP] = stops[k][0]
+    s.clock.assign(c)
+    while True:
+        c, cnt = s.clock_values()
+        assert all(cnt[k * kc.N_COUNTERS + kc.FAULT] == kc.FAULT_NONE for k in range(n))
+        changed = False
+        for k in range(n):
+            if at[k] < len(stops[k]) and reached(c, k):
+                lo, hi = s.scene_ranges["bodies"][k]
+                rows[k].append(s.body_totals()[lo:hi])
+                at[k] += 1
+                if at[k] < len(stops[k]):
+                    c[k * kc.N_CLOCK + kc.T_STOP] = stops[k][at[k]]
+                    changed = True
+        running = [k for k in range(n) if at[k] < len(stops[k])]
+        if not running:
+            return s, rows
+        if changed:
+            s.clock.assign(c)
+        needs = []
+        for k in running:
+            cs = c[k * kc.N_CLOCK:(k + 1) * kc.N_CLOCK]
+            dt = cs[kc.DT_HALF] if cs[kc.DT_HALF] > 0 else s.dt_estimates[k]
+            needs.append(max(1, math.ceil((cs[kc.T_STOP] - cs[kc.T_NOW]) / dt) + 1))
+        for _ in range(min(1000, min(needs))):
+            s.step()
+
+
+def scene_state(s, k):
+    """Scene k's part of the solver's state arrays (state.STATE_ARRAYS), its clock and counters (numpy)."""
+    r = s.scene_ranges
+    out = {}
+    if s.p is not None:
+        lo, hi = r["particles"][k]
+        for name in st.STATE_ARRAYS[st.Particles]:
+            a = getattr(s.p, name).numpy()
+            if name != "overflow" and len(a):
+                out[f"p/{name}"] = a[lo:hi]
+    if s.mesh is not None:
+        m = s.mesh
+        start = m.connectivity[0]
+        spans = {"node": r["nodes"][k], "cell": r["cells"][k],
+                 "corner": (int(start[r["cells"][k][0]]), int(start[r["cells"][k][1]]))}
+        for name in st.STATE_ARRAYS[st.MeshCells]:
+            a = getattr(m, name).numpy()
+            if len(a):
+                lo, hi = spans["node" if name in NODE_ARRAYS else "corner" if name in CORNER_ARRAYS else "cell"]
+                out[f"mesh/{name}"] = a[lo:hi]
+    c, n = s.clock_values()
+    out["clock"] = c[k * kc.N_CLOCK:(k + 1) * kc.N_CLOCK]
+    out["counters"] = n[k * kc.N_COUNTERS:(k + 1) * kc.N_COUNTERS]
+    return out
+
+
+def assert_batch_reproduces(scs, stops, moved=None):
+    """Each scene of the batch (and each scene as a batch of one) equals its run alone, bit for bit."""
+    alone = [run_alone(sc, st_) for sc, st_ in zip(scs, stops)]
+    batches = [run_together(scs, stops)] + [run_together([sc], [st_]) for sc, st_ in zip(scs, stops)]
+    for b, (bs, brows) in enumerate(batches):
+        for j in range(len(brows)):
+            k = j if b == 0 else b - 1
+            s, rows = alone[k]
+            assert len(brows[j]) == len(rows)
+            for ra, rb in zip(rows, brows[j]):
+                assert np.array_equal(ra, rb, equal_nan=True), (b, k)
+            sa, sb = scene_state(s, 0), scene_state(bs, j)
+            assert sa.keys() == sb.keys()
+            for name in sa:
+                assert np.array_equal(sa[name], sb[name], equal_nan=True), (b, k, name)
+            assert bs.mixture_stats(scene=j) == s.mixture_stats()
+    steps = [int(s.counters.numpy()[kc.STEPS]) for s, _ in alone]
+    assert len(set(steps)) == len(steps), steps  # the scenes took steps of their own
+    return [s for s, _ in alone]
+
+
+TAYLOR = ['body.bar.method="wilkins"', "body.bar.spacing=0.635e-3", "output.every=0"]
+
+
+def test_wilkins_taylor_bars_with_local_steps_batch_bit_for_bit():
+    """Two Taylor bars (Wilkins cells, local time steps, a rigid wall each) of other lengths and speeds."""
+    scs = [load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=6e-6"]),
+           load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=8e-6",
+                                      "body.bar.velocity=[-250.0, 0.0]", "body.bar.shape.size=[0.0254, 0.0038]"])]
+    solvers = assert_batch_reproduces(scs, [[3e-6, 6e-6], [2e-6, 5e-6, 8e-6]])
+    for s in solvers:
+        assert s.features.local and s.mesh.eps_p.numpy().max() > 0.01  # local steps, and the bars did flow
