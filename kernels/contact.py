@@ -68,6 +68,8 @@ import functools
 
 import warp as wp
 
+from .clock import held, scene_of
+
 CORNER_STUDY = 0
 CORNER_JOHNSON = 1
 KIND_PARTICLE = 0
@@ -184,7 +186,7 @@ def build_contact(scalar):
     def surface_normals(
         grid: wp.uint64, axisym: int, pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int),
         pt_radius: wp.array(dtype=scalar), pt_active: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
-        pt_x3: wp.array(dtype=wp.vec3),
+        pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
         nrm_out: wp.array(dtype=vec2), valid_out: wp.array(dtype=int),
     ):
         """Outward normal of an SPH surface particle i: minus the weighted offset of its body's particles
@@ -207,7 +209,7 @@ def build_contact(scalar):
             rq = reach + f64(2.0) * wp.max(xi[1], f64(0.0))
         acc = wp.vec2d(f64(0.0), f64(0.0))
         wsum = f64(0.0)
-        q = wp.hash_grid_query(grid, pt_x3[i], float(rq))
+        q = wp.hash_grid_query(grid, pt_x3[i], float(rq), scene_of(pt_scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             if pt_body[j] != pt_body[i] or pt_kind[j] != KIND_PARTICLE:
@@ -240,6 +242,7 @@ def build_contact(scalar):
     def surface_planes(
         grid: wp.uint64, pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int),
         pt_radius: wp.array(dtype=scalar), pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
+        pt_scene: wp.array(dtype=int),
         nrm: wp.array(dtype=vec2), valid: wp.array(dtype=int), plane_out: wp.array(dtype=int),
     ):
         """plane = 1: the surface of SPH particle i, as a feature others hit, is its tangent plane, the line
@@ -263,7 +266,7 @@ def build_contact(scalar):
         right = int(-1)
         dl = reach
         dr = reach
-        q = wp.hash_grid_query(grid, pt_x3[i], float(reach))
+        q = wp.hash_grid_query(grid, pt_x3[i], float(reach), scene_of(pt_scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             if j == i or pt_body[j] != pt_body[i] or pt_kind[j] != KIND_PARTICLE:
@@ -300,9 +303,10 @@ def build_contact(scalar):
                         pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
                         pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
                         use_plane: int, n_slave: wp.vec2d,
-                        bs: int, xs: wp.vec2d, rs: f64, xq: wp.vec3):
+                        bs: int, xs: wp.vec2d, rs: f64, xq: wp.vec3, sq: int):
         """(a, b, w, gap, normal, body) of the nearest feature of another body (role[bs, bf] = 1) to the disk
-        (xs, rs), searched around xq: a particle (b = -1) or the segment a -> b; a = -1 when none."""
+        (xs, rs), searched around xq among the points of scene sq (a batch's grid is grouped by scene): a
+        particle (b = -1) or the segment a -> b; a = -1 when none."""
         # Nearest feature: an SPH body's surface is made of its particles' pieces: the nearest particle (the
         # smallest disk gap |xs - xj| - rs - rj) owns the point; its piece is its tangent plane where it has
         # one (pt_plane, use_plane: the smooth surface, a flat lattice's exactly) and its disk elsewhere. A
@@ -321,7 +325,7 @@ def build_contact(scalar):
         sw = f64(0.0)
         ns = wp.vec2d(f64(0.0), f64(0.0))
         bseg = int(0)
-        q = wp.hash_grid_query(grid, xq, radius)
+        q = wp.hash_grid_query(grid, xq, radius, sq)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             bj = pt_body[j]
@@ -398,6 +402,7 @@ def build_contact(scalar):
         pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int),
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
         pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
+        pt_scene: wp.array(dtype=int),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
         s_n: wp.array(dtype=vec2), s_gap: wp.array(dtype=scalar), s_fbody: wp.array(dtype=int),
     ):
@@ -412,7 +417,7 @@ def build_contact(scalar):
         fa, fb, fw, gap, nrm, fbody = nearest_feature(grid, radius, n_bodies, depth_max, role, corner, pt_kind,
                                                       pt_body, pt_radius, pt_prev, pt_next, pt_x, pt_nrm, pt_plane,
                                                       smooth, 1, n_slave, pt_body[s], pt_x[s], f64(pt_radius[s]),
-                                                      pt_x3[s])
+                                                      pt_x3[s], scene_of(pt_scene, s))
         if fa < 0 or gap >= f64(0.0):
             return
         s_a[s] = fa
@@ -430,6 +435,7 @@ def build_contact(scalar):
         pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int), pt_active: wp.array(dtype=int),
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
         pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
+        pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
         h_a: wp.array(dtype=int), h_a2: wp.array(dtype=int), h_w2: wp.array(dtype=scalar),
     ):
         """The heat facet of point s (an SPH surface particle's disk, or the boundary segment s -> next(s) of
@@ -445,6 +451,9 @@ def build_contact(scalar):
         surface point is not formed, so that the gather (over surface points) always sees it: what one side
         gains the other loses, however the surfaces have stretched."""
         s = wp.tid()
+        sq = scene_of(pt_scene, s)
+        if held(clock, counters, sq):  # a scene waiting at its stop keeps its stop's pairs
+            return
         h_a[s] = -1
         h_a2[s] = -1
         h_w2[s] = scalar(0.0)
@@ -465,7 +474,7 @@ def build_contact(scalar):
         fa, fb, fw, gap, nrm, fbody = nearest_feature(grid, radius, n_bodies, depth_max, role, corner, pt_kind,
                                                       pt_body, pt_radius, pt_prev, pt_next, pt_x, pt_nrm, pt_plane,
                                                       smooth, 0, wp.vec2d(f64(0.0), f64(0.0)), pt_body[s], xs,
-                                                      rs, xq)
+                                                      rs, xq, sq)
         if fa < 0 or pt_active[fa] == 0 or wp.length(pt_x3[fa] - pt_x3[s]) >= reach:
             return  # a feature inside its body (not a surface point) or beyond the gather makes no pair
         tol = size  # the larger of the facet's and the feature's sizes
@@ -480,7 +489,7 @@ def build_contact(scalar):
             # the line of the two (that body's surface there), the extents being the spacings
             j2 = int(-1)
             best = f64(1.0e300)
-            q = wp.hash_grid_query(grid, xq, radius)
+            q = wp.hash_grid_query(grid, xq, radius, sq)
             j = int(0)
             while wp.hash_grid_query_next(q, j):
                 if j != fa and pt_body[j] == fbody and pt_kind[j] == KIND_PARTICLE and pt_active[j] != 0:
@@ -522,13 +531,13 @@ def build_contact(scalar):
 
     @kernel
     def feature_load(
-        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), s_a: wp.array(dtype=int),
-        s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar), load: wp.array(dtype=scalar),
+        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
+        s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar), load: wp.array(dtype=scalar),
     ):
         """load_k = sum of the weights of the slaves whose feature holds point k (gathered)."""
         k = wp.tid()
         total = scalar(0.0)
-        q = wp.hash_grid_query(grid, pt_x3[k], radius)
+        q = wp.hash_grid_query(grid, pt_x3[k], radius, scene_of(pt_scene, k))
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             a = s_a[s]
@@ -581,7 +590,8 @@ def build_contact(scalar):
 
     @kernel
     def apply_pass(
-        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), pt_m: wp.array(dtype=scalar),
+        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
+        pt_m: wp.array(dtype=scalar),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
         s_j: wp.array(dtype=vec2), s_dx: wp.array(dtype=vec2),
         pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
@@ -594,7 +604,7 @@ def build_contact(scalar):
         if s_a[k] >= 0:
             dj = s_j[k]
             dx = s_dx[k]
-        q = wp.hash_grid_query(grid, pt_x3[k], radius)
+        q = wp.hash_grid_query(grid, pt_x3[k], radius, scene_of(pt_scene, k))
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             a = s_a[s]
@@ -617,7 +627,7 @@ def build_contact(scalar):
     def penalty_sum(grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
                     pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
                     pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
-                    stiffness: wp.array(dtype=scalar), i: int):
+                    stiffness: wp.array(dtype=scalar), pt_scene: wp.array(dtype=int), i: int):
         """(force on particle i, its half of its pairs' energy) from the penalty pairs: every particle j of a
         body in a penalty pair with i's (penalty[b_i, b_j] = 1) whose disk overlaps i's, by
         delta = r_i + r_j - |x_i - x_j| > 0, pushes along x_i - x_j with k_ij delta, the pair's potential
@@ -629,7 +639,7 @@ def build_contact(scalar):
         xi = pt_x[i]
         ri = f64(pt_radius[i])
         ki = f64(stiffness[i])
-        q = wp.hash_grid_query(grid, pt_x3[i], radius)
+        q = wp.hash_grid_query(grid, pt_x3[i], radius, scene_of(pt_scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
             if pt_kind[j] != KIND_PARTICLE:
@@ -653,13 +663,17 @@ def build_contact(scalar):
         grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
         pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
         mass: wp.array(dtype=scalar),
         acc: wp.array(dtype=vec2),
     ):
         """[[contact]] normal = "penalty": adds the penalty pairs' force on particle i (penalty_sum) over its
         carried mass to its acceleration a^n (the leapfrog then integrates a conservative force)."""
         i = wp.tid()
-        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        if held(clock, counters, scene_of(pt_scene, i)):  # as the forces of a scene waiting at its stop
+            return
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness,
+                           pt_scene, i)
         inv_m = f64(1.0) / f64(mass[i])
         acc[i] = acc[i] + vec2(scalar(f[0] * inv_m), scalar(f[1] * inv_m))
 
@@ -668,20 +682,24 @@ def build_contact(scalar):
         grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
         pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
         pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
-        slot: int, totals: wp.array2d(dtype=wp.float64),
+        pt_scene: wp.array(dtype=int), slot: int, totals: wp.array2d(dtype=wp.float64),
     ):
         """Each particle's half of its penalty pairs' potential energy, added to its body's totals[., slot]."""
         i = wp.tid()
-        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness, i)
+        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness,
+                           pt_scene, i)
         if e > f64(0.0):
             wp.atomic_add(totals, pt_body[i], slot, e)
 
     @kernel
     def scatter_particles(axisym: int, pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
-                          x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
+                          pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
+                          counters: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
         """In axisymmetry the axis mirrors particles here too: a correction along the line between two
         particles near the axis may push one across r = 0, where its ring volume 2 pi r A would be negative."""
         i = wp.tid()
+        if held(clock, counters, scene_of(pt_scene, i)):  # a scene waiting at its stop is left as it is
+            return
         xi = pt_x[i]
         vi = pt_v[i]
         if axisym != 0 and xi[1] < f64(0.0):
@@ -693,10 +711,13 @@ def build_contact(scalar):
     @kernel
     def scatter_nodes(offset: int, node_of: wp.array(dtype=int), on_axis: wp.array(dtype=int),
                       pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
-                      x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
+                      pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
+                      counters: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
         """Nodes on the axis of an axisymmetric body stay on it (v_r = 0)."""
         i = wp.tid()
         k = offset + i
+        if held(clock, counters, scene_of(pt_scene, k)):
+            return
         j = node_of[i]
         xk = pt_x[k]
         vk = pt_v[k]

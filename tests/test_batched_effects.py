@@ -137,3 +137,24 @@ def test_wilkins_taylor_bars_with_local_steps_batch_bit_for_bit():
     solvers = assert_batch_reproduces(scs, [[3e-6, 6e-6], [2e-6, 5e-6, 8e-6]])
     for s in solvers:
         assert s.features.local and s.mesh.eps_p.numpy().max() > 0.01  # local steps, and the bars did flow
+
+
+def moving_pair(method_a, method_b, n, t1, vb=-40.0, heat="", **kw):
+    """tests/contact_heat_scenes.py's pair (a at T1, b at T2, touching at x = 0, heat across the contact) with
+    body b pushed into a at vb (m/s): contact passes, heat across the contact and conduction in both."""
+    import dataclasses
+
+    sc = chs.scene(method_a, method_b, n=n, ny=4, heat=heat, **kw)
+    bodies = tuple(dataclasses.replace(b, velocity=(vb, 0.0)) if b.name == "b" else
+                   dataclasses.replace(b, temperature=t1) for b in sc.bodies)
+    return dataclasses.replace(sc, bodies=bodies, output=dataclasses.replace(sc.output, every=0.0))
+
+
+def test_sph_and_wilkins_bodies_in_contact_with_heat_batch_bit_for_bit():
+    """An SPH body and a Wilkins body pressed together with heat across the contact, two scenes of other
+    sizes, speeds and temperatures (same spacings: the contact grid is shared, contact.py)."""
+    scs = [moving_pair("sph", "wilkins", 10, 1300.0), moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0)]
+    solvers = assert_batch_reproduces(scs, [[1e-9, 3e-9], [2e-9, 4e-9]])
+    for s in solvers:
+        assert s.contact.heat and s.contact.passes
+        assert s.mesh.temp.numpy().max() > chs.T2 + 1.0  # heat crossed into the Wilkins body

@@ -48,17 +48,18 @@ def run(across=8, end=4e-9, device="cpu"):
         c.grid.build(c.x3, c.r_slave)
         if c.smooth_on:
             wp.launch(K.surface_normals, c.n_sph, inputs=[c.grid.id, int(c.axisym), c.kind, c.body, c.radius,
-                                                          c.active, x[0], c.x3, c.nrm, c.nrm_valid], device=d)
-            wp.launch(K.surface_planes, c.n_sph, inputs=[c.grid.id, c.kind, c.body, c.radius, x[0], c.x3, c.nrm,
-                                                         c.nrm_valid, c.plane], device=d)
+                                                          c.active, x[0], c.x3, c.scene, c.nrm, c.nrm_valid], device=d)
+            wp.launch(K.surface_planes, c.n_sph, inputs=[c.grid.id, c.kind, c.body, c.radius, x[0], c.x3, c.scene,
+                                                         c.nrm, c.nrm_valid, c.plane], device=d)
         cur = 0
         hit = np.zeros(n, dtype=bool)
         for k in c.passes:
             wp.launch(K.find_features, n, inputs=[c.grid.id, c.r_slave, c.n_bodies, c.depth_max, c.role[k], c.corner,
                                                   c.kind, c.body, c.radius, c.prev, c.next, x[cur], c.x3,
-                                                  c.nrm, c.plane, c.smooth, c.s_a, c.s_b, c.s_w, c.s_n, c.s_gap,
+                                                  c.nrm, c.plane, c.smooth, c.scene, c.s_a, c.s_b, c.s_w, c.s_n, c.s_gap,
                                                   c.s_fbody], device=d)
-            wp.launch(K.feature_load, n, inputs=[c.grid.id, c.r_gather, c.x3, c.s_a, c.s_b, c.s_w, c.load], device=d)
+            wp.launch(K.feature_load, n, inputs=[c.grid.id, c.r_gather, c.x3, c.scene, c.s_a, c.s_b, c.s_w,
+                                               c.load], device=d)
             wp.launch(K.slave_impulse, n, inputs=[c.n_bodies, c.friction, c.body, v[cur], c.mass, c.load, c.s_a,
                                                   c.s_b, c.s_w, c.s_n, c.s_gap, c.s_fbody, c.s_j, c.s_dx], device=d)
             a, b, w = c.s_a.numpy(), c.s_b.numpy(), c.s_w.numpy().astype(np.float64)
@@ -74,14 +75,15 @@ def run(across=8, end=4e-9, device="cpu"):
                 loss[kind] += e
                 count[kind] += 1
             hit[sl] = True
-            wp.launch(K.apply_pass, n, inputs=[c.grid.id, c.r_gather, c.x3, c.mass, c.s_a, c.s_b, c.s_w, c.s_j,
+            wp.launch(K.apply_pass, n, inputs=[c.grid.id, c.r_gather, c.x3, c.scene, c.mass, c.s_a, c.s_b, c.s_w, c.s_j,
                                                c.s_dx, x[cur], v[cur], x[1 - cur], v[1 - cur]], device=d)
             cur = 1 - cur
         touched[hit] = True
         last[hit] = step[0]
         step[0] += 1
         p = s.p
-        wp.launch(K.scatter_particles, p.n, inputs=[int(c.axisym), x[cur], v[cur], p.x, p.v], device=d)
+        wp.launch(K.scatter_particles, p.n, inputs=[int(c.axisym), x[cur], v[cur], c.scene, c.clock, c.counters,
+                                                    p.x, p.v], device=d)
 
     c.launch = launch
     s.prime()

@@ -61,6 +61,17 @@ from .kernels.neighbors import auto_dims
 from .state import np_scalar
 
 SURFACE_BELOW = 0.95
+
+
+def search_radii(r_max: float, seg_max: float) -> tuple:
+    """What the contact grid and its kernels take of a scene's sizes (r_max: the largest particle half spacing,
+    seg_max: the longest mesh boundary segment), as the kernels see them (float32): cell and slave, gather, heat
+    gather radii and the depth limit (ContactSet.__init__). A batch's scenes must agree on them."""
+    reach = max(2.0 * r_max, seg_max + r_max)
+    r_slave = 1.5 * reach
+    return tuple(float(np.float32(v)) for v in (r_slave, r_slave + 1.5 * seg_max, r_slave + 2.25 * seg_max,
+                                                0.99 * (r_slave + 2.25 * seg_max), max(2.0 * r_max, seg_max),
+                                                2.0 * r_max * (1.0 + 1e-6)))
 # a facet is in thermal contact when its gap is below this fraction of the larger of its and its feature's sizes
 # (particle spacing, segment length)
 HEAT_GAP = 0.25
@@ -75,8 +86,9 @@ def heat_on(scene, c) -> bool:
     return bool(scene.physics.thermal) and all(t is not None and t.conductivity > 0 for t in ths)
 
 
-def resolve_pairs(scene):
-    """{(i, j): Contact settings} for the body pairs in contact (i < j, body indices)."""
+def resolve_pairs(scene, body_scene=None):
+    """{(i, j): Contact settings} for the body pairs in contact (i < j, body indices). body_scene: in a batch,
+    the scene of each body: bodies of two scenes are never paired."""
     from .scene import Contact
 
     names = [b.name for b in scene.bodies]
@@ -86,7 +98,8 @@ def resolve_pairs(scene):
     pairs = {}
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
-            pairs[(i, j)] = given.get(frozenset((names[i], names[j])), Contact(bodies=(names[i], names[j])))
+            if body_scene is None or body_scene[i] == body_scene[j]:
+                pairs[(i, j)] = given.get(frozenset((names[i], names[j])), Contact(bodies=(names[i], names[j])))
     return pairs
 
 
@@ -156,17 +169,27 @@ class ContactHeatLinks:
     x3: wp.array  # vec3 (n,): the gathered positions (the grid's points)
     grid: wp.HashGrid  # the contact grid over x3 (its id is read at each launch)
     r_heat: float  # the gather radius of the exchange (m)
+    scene: wp.array  # int (n,): the scene of each point in a batch (the grid's groups); empty otherwise
 
 
 class ContactSet:
-    """Contact points of all bodies (SPH particles first, then mesh boundary nodes) and the step's passes."""
+    """Contact points of all bodies (SPH particles first, then mesh boundary nodes) and the step's passes.
 
-    def __init__(self, scene, scalar, device, particles, mesh, axisym: bool):
+    A batch (body_scene: the scene of each body): pairs never cross scenes, and the contact grid is grouped by
+    scene (each point's scene in ``scene``), so that every query visits its own scene's points only, cell by
+    cell and by index as in the scene's own run (kernels/neighbors.py explains why that reproduces its sums):
+    the scenes must then share the grid's cell and radii (their spacings and boundary segment lengths), which
+    __init__ checks. A scene waiting at its stop (kernels/clock.py: held) is left untouched. ``clock`` and
+    ``counters`` are set by the solver once they exist."""
+
+    def __init__(self, scene, scalar, device, particles, mesh, axisym: bool, body_scene=None):
         self.K = K = kc.build_contact(scalar)
         self.scalar, self.device = scalar, device
         self.axisym = axisym
         self.p, self.m = particles, mesh
-        self.pairs = resolve_pairs(scene)
+        self.clock = self.counters = None
+        self.body_scene = body_scene
+        self.pairs = resolve_pairs(scene, body_scene)
         role, corner, friction, carried, smooth = role_tables(scene, self.pairs)
         self.passes = [k for k in range(2) if role[k].any()]
         heat_role = np.zeros_like(role[0])
@@ -177,6 +200,8 @@ class ContactSet:
         n_sph = particles.n if particles else 0
         kind, body, radius, prev, nxt, node_of = [], [], [], [], [], np.zeros(0, dtype=np.int32)
         seg_max = r_max = 0.0
+        n_scenes = 1 if body_scene is None else int(max(body_scene)) + 1
+        r_of, seg_of, pt_scene = np.zeros(n_scenes), np.zeros(n_scenes), []
         if particles:
             kind.append(np.full(n_sph, kc.KIND_PARTICLE))
             body.append(particles.body.numpy())
@@ -186,6 +211,10 @@ class ContactSet:
             nxt.append(np.full(n_sph, -1))
             r_max = float(hs.max())
             self.carried_sph = bool(carried[np.unique(body[0])].any())
+            if body_scene is not None:
+                sid = particles.scene.numpy()
+                pt_scene.append(sid)
+                np.maximum.at(r_of, sid, hs)
         if mesh:
             e = mesh.boundary_edges
             x = mesh.x.numpy()
@@ -204,6 +233,18 @@ class ContactSet:
             nxt.append(nx)
             if len(e):
                 seg_max = float(np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1).max())
+            if body_scene is not None:
+                sid = mesh.node_scene.numpy()
+                pt_scene.append(sid[node_of])
+                if len(e):
+                    np.maximum.at(seg_of, sid[e[:, 0]], np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1))
+        if body_scene is not None and len({search_radii(r, g) for r, g in zip(r_of, seg_of)}) > 1:
+            from .scene import SceneError
+
+            raise SceneError(f"{scene.source}: cannot be batched: the scenes' contact grids differ (largest particle "
+                             f"half spacing {sorted(set(r_of.tolist()))} m, boundary segment {sorted(set(seg_of.tolist()))} "
+                             "m): scenes in contact are batched only with the same spacings (their contact candidates "
+                             "must be those of their own runs); run them without --batch")
         self.n_sph, self.node_of = n_sph, node_of
         self.n = n = n_sph + len(node_of)
         # Search radii: a slave meets a particle within 2 r_max and a segment whose end node lies within
@@ -211,7 +252,9 @@ class ContactSet:
         reach = max(2.0 * r_max, seg_max + r_max)
         self.r_slave = 1.5 * reach
         self.r_gather = self.r_slave + 1.5 * seg_max
-        self.depth_max = max(2.0 * r_max, seg_max)  # deeper is taken as the far side of the other body
+        # deeper is taken as the far side of the other body; a threshold only, in float32 as the radii (so that a
+        # batch's scenes whose segments differ by round-off share it: search_radii)
+        self.depth_max = float(np.float32(max(2.0 * r_max, seg_max)))
 
         def arr(a, dtype):
             return wp.array(np.ascontiguousarray(a), dtype=dtype, device=device)
@@ -222,6 +265,8 @@ class ContactSet:
         self.radius = arr(np.concatenate(radius).astype(f), scalar)
         self.prev, self.next = arr(i32(prev), int), arr(i32(nxt), int)
         self.node_of_d = arr(node_of, int)
+        self.scene = arr(np.concatenate(pt_scene).astype(np.int32), int) if body_scene is not None else \
+            wp.zeros(0, dtype=int, device=device)
         self.role = [arr(role[k].ravel(), int) for k in range(2)]
         self.corner = arr(corner.ravel(), int)
         self.friction = arr(friction.ravel().astype(f), scalar)
@@ -271,18 +316,26 @@ class ContactSet:
         self.stiffness = arr(k.astype(f), self.scalar)
         self.r_penalty = 2.0 * float(r.max()) * (1.0 + 1e-6)
 
+    def _build_grid(self):
+        """The contact grid over the gathered points (a batch: grouped by scene)."""
+        if self.body_scene is None:
+            self.grid.build(self.x3, self.r_slave)
+        else:
+            self.grid.build(self.x3, self.r_slave, groups=self.scene)
+
     def _penalty_pairs(self) -> list:
         """Gathers the points and builds the contact grid at the current positions; the penalty kernels' common
         inputs."""
         self._gather_points()
-        self.grid.build(self.x3, self.r_slave)
+        self._build_grid()
         return [self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body, self.radius,
-                self.x[0], self.x3, self.stiffness]
+                self.x[0], self.x3, self.stiffness, self.scene]
 
     def launch_penalty(self):
         """[[contact]] normal = "penalty": the pair forces at x^n, added to the particles' a^n (after forces,
         before the kick), over the contact grid built here at x^n."""
-        wp.launch(self.K.penalty_force, self.p.n, inputs=self._penalty_pairs() + [self.p.mass, self.p.acc],
+        wp.launch(self.K.penalty_force, self.p.n,
+                  inputs=self._penalty_pairs() + [self.clock, self.counters, self.p.mass, self.p.acc],
                   device=self.device)
 
     def penalty_totals(self, totals, slot):
@@ -326,7 +379,7 @@ class ContactSet:
         # (find_heat_pairs), so the exchange stays conservative whatever the stretch.
         self.r_heat = self.r_slave + 2.25 * seg_max
         self._gather_points()  # the conduction stage gathers over this grid before the first contact stage
-        self.grid.build(self.x3, self.r_slave)
+        self._build_grid()
 
     def heat_links(self) -> ContactHeatLinks | None:
         """The arrays of heat across contacts that the conduction stage reads (None when no pair conducts)."""
@@ -334,26 +387,33 @@ class ContactSet:
             return None
         return ContactHeatLinks(n=self.n, n_sph=self.n_sph, next=self.next, node_of=self.node_of_d,
                                 seg_cell=self.seg_cell, corner_pt=self.corner_pt, h_a=self.h_a, h_a2=self.h_a2,
-                                h_w2=self.h_w2, active=self.active, x3=self.x3, grid=self.grid, r_heat=self.r_heat)
+                                h_w2=self.h_w2, active=self.active, x3=self.x3, grid=self.grid, r_heat=self.r_heat,
+                                scene=self.scene)
 
     def after_import(self):
         """A restored state: rebuild the grid that the next conduction stage gathers over (as the last
         contact stage had built it)."""
         if self.heat:
-            self.grid.build(self.x3, self.r_slave)
+            self._build_grid()
 
-    def describe(self, scene) -> list:
-        """The pairs as summary.json echoes them."""
+    def describe(self, scene, k: int | None = None) -> list:
+        """The pairs as summary.json echoes them; with k (a batch: scene = the merged scene), scene k's pairs by
+        its own body names (batch.merge names them "<k>:<name>")."""
         names = [b.name for b in scene.bodies]
+        if k is not None and self.body_scene is not None:
+            names = [n.split(":", 1)[1] if n.startswith(f"{k}:") else n for n in names]
         out = []
         for (i, j), c in self.pairs.items():
+            if k is not None and self.body_scene is not None and self.body_scene[i] != k:
+                continue
             d = {"bodies": [names[i], names[j]], "normal": c.normal, "friction": c.friction, "corner": c.corner,
                  "sph_mass": c.sph_mass, "sph_surface": c.sph_surface, "heat": "perfect" if heat_on(scene, c) else "none"}
             if c.normal == "penalty":  # the kinematic correction's settings do not apply
                 d = {k: d[k] for k in ("bodies", "normal", "heat")}
                 out.append(d)
                 continue
-            d["master"] = c.master or ("(symmetric)" if scene.bodies[i].method == scene.bodies[j].method else
+            master = c.master and names[[b.name for b in scene.bodies].index(c.master)]
+            d["master"] = master or ("(symmetric)" if scene.bodies[i].method == scene.bodies[j].method else
                                        (names[i] if scene.bodies[i].method == "wilkins" else names[j]))
             out.append(d)
         return out
@@ -378,39 +438,43 @@ class ContactSet:
         if not self.passes and not self.heat:  # penalty pairs only: their forces act in launch_penalty
             return
         self._gather_points()
-        self.grid.build(self.x3, self.r_slave)
+        self._build_grid()
         if self.smooth_on:  # the SPH surface's normals and planes at the gathered positions (both passes use them)
             wp.launch(K.surface_normals, self.n_sph,
                       inputs=[self.grid.id, int(self.axisym), self.kind, self.body, self.radius, self.active, x[0],
-                              self.x3, self.nrm, self.nrm_valid], device=d)
+                              self.x3, self.scene, self.nrm, self.nrm_valid], device=d)
             wp.launch(K.surface_planes, self.n_sph,
-                      inputs=[self.grid.id, self.kind, self.body, self.radius, x[0], self.x3, self.nrm,
+                      inputs=[self.grid.id, self.kind, self.body, self.radius, x[0], self.x3, self.scene, self.nrm,
                               self.nrm_valid, self.plane], device=d)
         cur = 0
         for k in self.passes:
             wp.launch(K.find_features, self.n,
                       inputs=[self.grid.id, self.r_slave, self.n_bodies, self.depth_max, self.role[k], self.corner,
                               self.kind, self.body, self.radius, self.prev, self.next, x[cur], self.x3,
-                              self.nrm, self.plane, self.smooth, self.s_a, self.s_b, self.s_w, self.s_n, self.s_gap, self.s_fbody], device=d)
-            wp.launch(K.feature_load, self.n, inputs=[self.grid.id, self.r_gather, self.x3, self.s_a, self.s_b,
-                                                      self.s_w, self.load], device=d)
+                              self.nrm, self.plane, self.smooth, self.scene, self.s_a, self.s_b, self.s_w, self.s_n,
+                              self.s_gap, self.s_fbody], device=d)
+            wp.launch(K.feature_load, self.n, inputs=[self.grid.id, self.r_gather, self.x3, self.scene, self.s_a,
+                                                      self.s_b, self.s_w, self.load], device=d)
             wp.launch(K.slave_impulse, self.n,
                       inputs=[self.n_bodies, self.friction, self.body, v[cur], self.mass, self.load, self.s_a,
                               self.s_b, self.s_w, self.s_n, self.s_gap, self.s_fbody, self.s_j, self.s_dx], device=d)
             wp.launch(K.apply_pass, self.n,
-                      inputs=[self.grid.id, self.r_gather, self.x3, self.mass, self.s_a, self.s_b, self.s_w,
+                      inputs=[self.grid.id, self.r_gather, self.x3, self.scene, self.mass, self.s_a, self.s_b, self.s_w,
                               self.s_j, self.s_dx, x[cur], v[cur], x[1 - cur], v[1 - cur]], device=d)
             cur = 1 - cur
         if self.heat:
             wp.launch(K.find_heat_pairs, self.n,
                       inputs=[self.grid.id, self.r_slave, 0.99 * self.r_heat, self.n_bodies, self.depth_max, HEAT_GAP,
                               self.heat_role, self.corner, self.kind, self.body, self.radius, self.prev, self.next,
-                              self.active, x[cur], self.x3, self.nrm, self.plane, self.smooth, self.h_a, self.h_a2, self.h_w2], device=d)
+                              self.active, x[cur], self.x3, self.nrm, self.plane, self.smooth, self.scene, self.clock,
+                              self.counters, self.h_a, self.h_a2, self.h_w2], device=d)
         if p:
-            wp.launch(K.scatter_particles, p.n, inputs=[int(self.axisym), x[cur], v[cur], p.x, p.v], device=d)
+            wp.launch(K.scatter_particles, p.n, inputs=[int(self.axisym), x[cur], v[cur], self.scene, self.clock,
+                                                        self.counters, p.x, p.v], device=d)
         if m and len(self.node_of):
             wp.launch(K.scatter_nodes, len(self.node_of),
-                      inputs=[self.n_sph, self.node_of_d, m.on_axis, x[cur], v[cur], m.x, m.v], device=d)
+                      inputs=[self.n_sph, self.node_of_d, m.on_axis, x[cur], v[cur], self.scene, self.clock,
+                              self.counters, m.x, m.v], device=d)
 
 
 # -- host-side diagnostics (numpy; tests and tools/contact_corner.py) ----------------------------------------

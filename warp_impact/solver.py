@@ -92,8 +92,8 @@ class Solver:
             self.scene_ranges = self._scene_ranges(scenes)
             if scene.initial:
                 apply_initial_temperatures(scene, self.p, self.mesh, index)
-            self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric) \
-                if f.contact else None
+            self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric,
+                                      body_scene=body_scene) if f.contact else None
             self.conduction = None
             if f.conduction:
                 self.conduction = ConductionStage(scene, f.scalar, f.axisymmetric, self.device, self.p, self.mesh,
@@ -103,6 +103,8 @@ class Solver:
             self.clock, self.counters = st.new_clock(self.device, 0.0, [1e-3 * d for d in self.dt_estimates],
                                                      [sc.scene.cfl for sc in scenes])
             self.clocks = stages.clock.Clocks(clock=self.clock, counters=self.counters)
+            if self.contact is not None:
+                self.contact.clock, self.contact.counters = self.clock, self.counters
             self.totals = wp.zeros((len(self.body_names), ks.N_TOTALS), dtype=wp.float64, device=self.device)
             self.body_t0 = wp.array(np.array([b.temperature for b in scene.bodies]), dtype=wp.float64)
             self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
