@@ -294,3 +294,96 @@ class GroupedHashGridList:
         wp.launch(fill_from_grouped_hashgrid, self.n,
                   inputs=[self.grid.id, x, self.x3, body, radius, self.scene], outputs=[nbr, count, overflow],
                   device=dev)
+
+
+@wp.kernel(module=MODULE)
+def grouped_cell_keys(
+    x: wp.array(dtype=wp.vec2d),
+    scene: wp.array(dtype=int),
+    inv_cell: wp.array(dtype=wp.float64),
+    mask: wp.array(dtype=int),
+    base: wp.array(dtype=int),
+    keys: wp.array(dtype=int),
+    order: wp.array(dtype=int),
+):
+    """cell_keys for a batch: the key of the point's cell in its scene's own table (base[s] + its hash there)."""
+    i = wp.tid()
+    s = scene[i]
+    p = x[i]
+    keys[i] = base[s] + cell_hash(cell_of(p[0], inv_cell[s]), cell_of(p[1], inv_cell[s]), mask[s])
+    order[i] = i
+
+
+@wp.kernel(module=MODULE)
+def fill_from_grouped_cells(
+    x: wp.array(dtype=wp.vec2d),
+    body: wp.array(dtype=int),
+    radius: wp.array(dtype=wp.float64),
+    scene: wp.array(dtype=int),
+    inv_cell: wp.array(dtype=wp.float64),
+    mask: wp.array(dtype=int),
+    base: wp.array(dtype=int),
+    order: wp.array(dtype=int),
+    start: wp.array(dtype=int),
+    end: wp.array(dtype=int),
+    nbr: wp.array2d(dtype=int),
+    count: wp.array(dtype=int),
+    overflow: wp.array(dtype=int),
+):
+    """fill_from_cells for a batch, in the point's scene's own table: the buckets (and so the candidates, by
+    index) of the scene's own CellList."""
+    i = wp.tid()
+    s = scene[i]
+    p = x[i]
+    r2 = radius[i] * radius[i]
+    bi = body[i]
+    inv = inv_cell[s]
+    m = mask[s]
+    b0 = base[s]
+    cx = cell_of(p[0], inv)
+    cy = cell_of(p[1], inv)
+    n = int(0)
+    for t9 in range(9):
+        hs = cell_hash(cx + t9 % 3 - 1, cy + t9 // 3 - 1, m)
+        seen = False
+        for t in range(t9):
+            if cell_hash(cx + t % 3 - 1, cy + t // 3 - 1, m) == hs:
+                seen = True
+        if not seen:
+            for k in range(start[b0 + hs], end[b0 + hs]):
+                n = offer(i, order[k], p, r2, bi, x, body, nbr, n)
+    finish(i, n, count, overflow, nbr.shape[0], s)
+
+
+class GroupedCellList:
+    """Neighbour lists of a batch of scenes in contact (the contact stage holds the step's one HashGrid, see
+    the module docstring): each scene's own CellList (its cell size, its table of buckets, its hash), the
+    tables side by side, so that every particle gets the candidates of its scene's run, bucket by bucket and by
+    index (the radix sort keeps the index order within a key), in one sort and one launch. sizes: per scene,
+    (particles, the cell CellList would use)."""
+
+    def __init__(self, sizes, scene, device):
+        import numpy as np
+
+        self.n = n = sum(k for k, _ in sizes)
+        self.scene = scene
+        tables = [1 << max(4, (2 * k - 1).bit_length()) for k, _ in sizes]  # as CellList
+        self.inv_cell = wp.array(np.array([1.0 / c for _, c in sizes]), dtype=wp.float64, device=device)
+        self.mask = wp.array(np.array(tables, dtype=np.int32) - 1, dtype=int, device=device)
+        self.base = wp.array(np.cumsum([0] + tables[:-1]).astype(np.int32), dtype=int, device=device)
+        self.keys = wp.zeros(2 * n, dtype=int, device=device)
+        self.order = wp.zeros(2 * n, dtype=int, device=device)
+        self.start = wp.zeros(sum(tables), dtype=int, device=device)
+        self.end = wp.zeros(sum(tables), dtype=int, device=device)
+
+    def build(self, x, body, radius, nbr, count, overflow):
+        dev, n = x.device, self.n
+        wp.launch(grouped_cell_keys, n, inputs=[x, self.scene, self.inv_cell, self.mask, self.base, self.keys,
+                                                self.order], device=dev)
+        wp.utils.radix_sort_pairs(self.keys, self.order, n)
+        self.start.zero_()
+        self.end.zero_()
+        wp.launch(cell_ranges, n, inputs=[self.keys, n, self.start, self.end], device=dev)
+        wp.launch(fill_from_grouped_cells, n,
+                  inputs=[x, body, radius, self.scene, self.inv_cell, self.mask, self.base, self.order, self.start,
+                          self.end], outputs=[nbr, count, overflow], device=dev)

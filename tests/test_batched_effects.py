@@ -158,3 +158,46 @@ def test_sph_and_wilkins_bodies_in_contact_with_heat_batch_bit_for_bit():
     for s in solvers:
         assert s.contact.heat and s.contact.passes
         assert s.mesh.temp.numpy().max() > chs.T2 + 1.0  # heat crossed into the Wilkins body
+
+
+MIX = ['{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
+       '{ components = ["copper", "tungsten"], volume_fractions = [0.7, 0.3], rule = "additive_hugoniot" }']
+
+
+@pytest.mark.parametrize("method", ["sph", "wilkins"])
+def test_mixture_bodies_of_other_sizes_batch_bit_for_bit(method):
+    """Cu-W mixture bodies (equilibrium and additive rules) on a rigid wall, of other sizes and speeds: the
+    state, and each scene's mixture statistics (solver.mixture_stats(scene=k)), are those of its run alone."""
+    import test_mixture as tm
+
+    scs = [tm.scene(MIX[0], method=method, end_time=1.5e-7),
+           parse_scene_text(tm.SCENE.format(mixture=MIX[1], body_material="mix", method=method,
+                                            geometry="plane_strain", end_time=2e-7, materials=tm.LIB)
+                            .replace("size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]")
+                            .replace("velocity = [-300.0, 0.0]", "velocity = [-500.0, 0.0]"), "<test>")]
+    solvers = assert_batch_reproduces(scs, [[0.5e-7, 1.5e-7], [2e-7]])
+    assert all(s.mixture_stats()["max_iterations"] > 0 for s in solvers)  # the Newton solves did run
+
+
+def test_the_substrate_sweep_batched_by_4_gives_the_one_by_one_rows(tmp_path):
+    """scenarios/sweep_substrate.toml (two SPH bodies in contact, plastic heating), shortened and without
+    frames: `--batch 4` gives every metric column of the one-by-one sweep (wall times aside)."""
+    import csv
+    from pathlib import Path
+
+    from warp_impact.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "scenarios" / "sweep_substrate.toml").read_text()
+    text = text.replace('base = "coating_substrate.toml"', f'base = "{root / "scenarios" / "coating_substrate.toml"}"')
+    text += '\n[set]\n"output.every" = 0\n"scene.end_time" = 2e-9\n"scene.device" = "cpu"\n'
+    f = tmp_path / "sweep.toml"
+    f.write_text(text)
+    rows = {}
+    for b in (1, 4):
+        assert main(["sweep", str(f), "--out", str(tmp_path / f"b{b}"), "--batch", str(b), "--quiet"]) == 0
+        with open(tmp_path / f"b{b}" / "results.csv") as fh:
+            rows[b] = [{k: v for k, v in r.items() if k not in ("wall_time_s", "case_time_s", "worker")}
+                       for r in csv.DictReader(fh)]
+    assert len(rows[1]) == 4 and rows[1] == rows[4]
+    assert all(r["status"] == "completed" for r in rows[4])

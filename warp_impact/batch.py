@@ -116,7 +116,8 @@ def merge(scenes):
 
     mats, bodies, bounds, contacts, initial = [], [], [], [], []
     for k, sc in enumerate(scenes):
-        mats += [dataclasses.replace(m, name=rn(k, m.name)) for m in sc.materials]
+        mats += [dataclasses.replace(m, name=rn(k, m.name), mixture=m.mixture and dataclasses.replace(
+            m.mixture, components=tuple(rn(k, c) for c in m.mixture.components))) for m in sc.materials]
         bodies += [dataclasses.replace(b, name=rn(k, b.name), material=rn(k, b.material)) for b in sc.bodies]
         bounds += [dataclasses.replace(b, body=rn(k, b.body), name=rn(k, b.name)) for b in sc.boundaries]
         contacts += [dataclasses.replace(c, bodies=tuple(rn(k, x) for x in c.bodies), master=rn(k, c.master),

@@ -52,7 +52,11 @@ class Neighbours(_SphStage):
         super().__init__(solver)
         p, d = solver.p, solver.device
         radius = p.radius.numpy()
-        if solver.batched:
+        if solver.batched and solver.features.contact:  # each scene's CellList, as in its run (below)
+            sid = p.scene.numpy()
+            self.cells = kn.GroupedCellList([(int((sid == k).sum()), float(radius[sid == k].max()))
+                                             for k in range(solver.n_scenes)], p.scene, d)
+        elif solver.batched:
             sid = p.scene.numpy()
             self.cells = kn.GroupedHashGridList(p.n, [float(radius[sid == k].max()) for k in range(solver.n_scenes)],
                                                 p.scene, d)
