@@ -175,12 +175,18 @@ class ContactHeatLinks:
 class ContactSet:
     """Contact points of all bodies (SPH particles first, then mesh boundary nodes) and the step's passes.
 
+    A checkpoint holds STATE_ARRAYS only (what the next step reads before it writes it: the facet pairs and
+    gathered points of the last contact pass, read by the next conduction stage); every other array is built
+    from the scene or gathered anew by each pass.
+
     A batch (body_scene: the scene of each body): pairs never cross scenes, and the contact grid is grouped by
     scene (each point's scene in ``scene``), so that every query visits its own scene's points only, cell by
     cell and by index as in the scene's own run (kernels/neighbors.py explains why that reproduces its sums):
     the scenes must then share the grid's cell and radii (their spacings and boundary segment lengths), which
     __init__ checks. A scene waiting at its stop (kernels/clock.py: held) is left untouched. ``clock`` and
     ``counters`` are set by the solver once they exist."""
+
+    STATE_ARRAYS = ("h_a", "h_a2", "h_w2", "active", "x3")  # per contact point; the h_* only with heat
 
     def __init__(self, scene, scalar, device, particles, mesh, axisym: bool, body_scene=None):
         self.K = K = kc.build_contact(scalar)
