@@ -195,9 +195,9 @@ def test_a_case_that_goes_unstable_stops_alone_with_its_own_message(tmp_path, de
 
 
 def test_what_cannot_be_batched_is_refused_before_anything_runs(tmp_path):
-    f = write(tmp_path, SWEEP6 + '[set]\n"output.every" = 0.5e-9\n')  # (Wilkins bodies, contact, mixtures
-    #                                                          and local steps are batched: test_batched_effects.py)
-    with pytest.raises(SceneError, match=r"batch = 2: case 0: frames \(output.every > 0\) are not written"):
+    f = write(tmp_path, SWEEP6 + '[set]\n"output.checkpoint_every" = 0.5e-9\n')  # (Wilkins bodies, contact,
+    #                                           mixtures and local steps are batched: test_batched_effects.py)
+    with pytest.raises(SceneError, match=r"batch = 2: case 0: checkpoints \(output.checkpoint_every > 0\) are not"):
         run_sweep(load_sweep(f, out=str(tmp_path / "w")), progress=False, batch=2)
     assert not (tmp_path / "w").exists()
     f = write(tmp_path, SWEEP6 + '[set]\n"output.checkpoint_every" = 0.5e-9\n')

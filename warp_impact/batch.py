@@ -22,15 +22,25 @@ counts; the ones that are done wait, held, until the last one ends, so a
 batch costs about (its largest step count) x (all its particles). The
 sweep therefore batches cases of similar estimated step counts together.
 
-Cases must share their structure: the same bodies (all SPH) in the same
+Cases must share their structure: the same bodies (methods) in the same
 order, geometry, precision, device, [physics], [numerics] and number of
 rigid walls; they may differ in every value (sizes, spacings and so particle
-counts, speeds, temperatures, materials, end times, cfl, wall positions).
-Not batched, refused with a message: Wilkins bodies, contact between
-bodies, mixture materials, local time steps, frames and checkpoints; and
-any batch on CUDA (on_cuda_refused: there a batched case departs from its
-one-by-one run beyond round-off, measured on an H100 and an H200, cause
-not found yet; the one-by-one runs match the CPU).
+and cell counts, speeds, temperatures, materials, end times, cfl, wall
+positions). Every effect is batched on the CPU (tests/test_batched.py,
+tests/test_batched_effects.py): SPH and Wilkins bodies (nodes and cells carry
+their scene as particles do: solver.scene_ranges gives each scene's
+contiguous range of particles, nodes, cells, bodies and materials), local
+time steps (each scene its own cycle of levels), mixture materials (their
+EOS statistics per material, so per scene: solver.mixture_stats(scene=k)),
+conduction in particles and cells, contact and heat across contacts (pairs
+within a scene only; the contact grid grouped by scene and each scene's
+neighbour lists from its own CellList, so that every candidate comes in the
+order of its own run). Scenes in contact must share the contact grid's
+radii (the same spacings; contact.search_radii): a batch of others is
+refused when it is built. Not batched, refused with a message: frames and
+checkpoints; and any batch on CUDA (on_cuda_refused: there a batched case
+departs from its one-by-one run beyond round-off, measured on an H100 and an
+H200, cause not found yet; the one-by-one runs match the CPU).
 """
 
 from __future__ import annotations
