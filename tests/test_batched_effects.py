@@ -155,6 +155,9 @@ def test_sph_and_wilkins_bodies_in_contact_with_heat_batch_bit_for_bit():
     sizes, speeds and temperatures (same spacings: the contact grid is shared, contact.py)."""
     scs = [moving_pair("sph", "wilkins", 10, 1300.0), moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0)]
     solvers = assert_batch_reproduces(scs, [[1e-9, 3e-9], [2e-9, 4e-9]])
+    batch = Solver(merge(scs), "cpu", batch=scs)  # summary.json "contacts" of each scene: its run's
+    for k, s in enumerate(solvers):
+        assert batch.stage("contact_passes").summary(scene=k) == s.stage("contact_passes").summary()
     for s in solvers:
         assert s.contact.heat and s.contact.passes
         assert s.mesh.temp.numpy().max() > chs.T2 + 1.0  # heat crossed into the Wilkins body
@@ -201,3 +204,98 @@ def test_the_substrate_sweep_batched_by_4_gives_the_one_by_one_rows(tmp_path):
                        for r in csv.DictReader(fh)]
     assert len(rows[1]) == 4 and rows[1] == rows[4]
     assert all(r["status"] == "completed" for r in rows[4])
+
+
+# -- through the run driver (runner.run_scenes): summary.json and history.csv of each scene ----------------
+
+def with_output(sc, every, history_every):
+    import dataclasses
+
+    return dataclasses.replace(sc, output=dataclasses.replace(sc.output, every=every, history_every=history_every))
+
+
+def effect_batches():
+    """(name, scenes) of each combination of effects: SPH + Wilkins in contact with heat, Wilkins bars with
+    local steps, mixture bodies (SPH, Wilkins), each two scenes of other values (sizes, speeds, temperatures)."""
+    import test_mixture as tm
+
+    mix2 = parse_scene_text(tm.SCENE.format(mixture=MIX[1], body_material="mix", method="wilkins",
+                                            geometry="plane_strain", end_time=2e-7, materials=tm.LIB)
+                            .replace("size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]"), "<test>")
+    return {
+        "contact_heat": [with_output(moving_pair("sph", "wilkins", 10, 1300.0), 1e-9, 0.5e-9),
+                         with_output(moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0), 0.0, 0.4e-9)],
+        "taylor_local": [with_output(load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=6e-6"]),
+                                     0.0, 1.5e-6),
+                         with_output(load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=8e-6",
+                                                                "body.bar.velocity=[-250.0, 0.0]"]), 4e-6, 2e-6)],
+        "mixture": [with_output(tm.scene(MIX[0], method="wilkins", end_time=1.5e-7), 0.0, 0.5e-7),
+                    with_output(mix2, 0.0, 0.4e-7)],
+    }
+
+
+# what SceneView (batch.py) does not read per scene yet: a batch's scene reports the stage summaries of none
+# (summary.json "contacts": []) and the mixture statistics of all scenes (solver.mixture_stats(scene=k) and
+# stage.summary(scene=k) give its own)
+PER_SCENE_PENDING = ("contacts", "mixture_eos")
+
+
+def run_driver(tmp_path, scs):
+    from test_batched import physics
+
+    from warp_impact.runner import run_scene, run_scenes
+
+    alone = [run_scene(sc, tmp_path / f"a{k}", progress=False) for k, sc in enumerate(scs)]
+    together = run_scenes(scs, [tmp_path / f"b{k}" for k in range(len(scs))])
+    texts = [(physics(a), physics(b), (tmp_path / f"a{k}" / "history.csv").read_text(),
+              (tmp_path / f"b{k}" / "history.csv").read_text()) for k, (a, b) in enumerate(zip(alone, together))]
+    return alone, together, texts
+
+
+@pytest.mark.parametrize("name", ["contact_heat", "taylor_local", "mixture"])
+def test_each_combination_of_effects_batched_through_the_driver_gives_its_runs_files(name, tmp_path):
+    """Every summary.json value but those SceneView does not read per scene yet, and every history row,
+    bit for bit."""
+    import json
+
+    from test_batched import physics
+
+    alone, together, texts = run_driver(tmp_path, effect_batches()[name])
+    for k, (a, b) in enumerate(zip(alone, together)):
+        strip = {key: v for key, v in json.loads(physics(a)).items() if key not in PER_SCENE_PENDING}
+        assert strip == {key: v for key, v in json.loads(physics(b)).items() if key not in PER_SCENE_PENDING}, k
+        assert texts[k][2] == texts[k][3], k
+        assert a["status"] == "completed" and a["steps"] > 10
+    if name == "contact_heat":
+        assert alone[0]["contacts"] and alone[0]["bodies"]["b"]["max_temperature"] > chs.T2 + 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="batch.SceneView reports no stage summaries and all scenes' mixture statistics "
+                   "(summary.json contacts: [] and mixture_eos of the batch); solver.mixture_stats(scene=k) and "
+                   "stage.summary(scene=k) give the scene's own: SceneView is the lead's")
+def test_a_batched_scenes_summary_is_its_runs_whole(tmp_path):
+    alone, together, texts = run_driver(tmp_path, effect_batches()["contact_heat"])
+    assert all(t[0] == t[1] for t in texts)
+
+
+def test_penalty_contact_between_sph_bars_batches_bit_for_bit():
+    """Two SPH bars with the penalty contact (tests/contact_scenes.py bars), other lengths and speeds: the pair
+    forces of a scene waiting at its stop are not added (its state stays that of the stop)."""
+    import contact_scenes as cs
+
+    pen = dict(bodies=["left", "right"], normal="penalty")
+    scs = [cs.bars("sph", "sph", contact=pen, spacing=0.25e-3, length=2e-3, speed=20.0, end_time=0.8e-6),
+           cs.bars("sph", "sph", contact=pen, spacing=0.25e-3, length=3e-3, speed=35.0, end_time=1.0e-6)]
+    solvers = assert_batch_reproduces(scs, [[0.4e-6, 0.8e-6], [0.3e-6, 1.0e-6]])
+    assert all(s.contact.penalty_on and not s.contact.passes for s in solvers)
+
+
+def test_contact_scenes_of_other_spacings_are_refused_before_anything_is_built(tmp_path):
+    """Their contact grids differ (contact.search_radii): batch.check names the scene, no folder is made."""
+    from warp_impact.runner import run_scenes
+    from warp_impact.scene import SceneError
+
+    scs = [moving_pair("sph", "wilkins", 10, 1300.0), moving_pair("sph", "wilkins", 10, 1300.0, dx_b=0.8e-6)]
+    with pytest.raises(SceneError, match="contact grids differ"):
+        run_scenes(scs, [tmp_path / "a", tmp_path / "b"])
+    assert not (tmp_path / "a").exists()

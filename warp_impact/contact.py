@@ -51,6 +51,7 @@ apart, against round-off and 1.3 % / 3.1 % with the carried masses.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +73,34 @@ def search_radii(r_max: float, seg_max: float) -> tuple:
     return tuple(float(np.float32(v)) for v in (r_slave, r_slave + 1.5 * seg_max, r_slave + 2.25 * seg_max,
                                                 0.99 * (r_slave + 2.25 * seg_max), max(2.0 * r_max, seg_max),
                                                 2.0 * r_max * (1.0 + 1e-6)))
+
+
+def contact_edges(e: np.ndarray, x: np.ndarray, axisym: bool) -> np.ndarray:
+    """The mesh boundary edges a -> b that are contact surface (in axisymmetry the axis is a symmetry line)."""
+    return e[~((x[e[:, 0], 1] == 0.0) & (x[e[:, 1], 1] == 0.0))] if axisym else e
+
+
+def scene_search_radii(scene) -> tuple:
+    """search_radii of a scene from its shapes (host, before any solver is built: batch.check): the largest
+    particle half spacing and the longest boundary segment, as ContactSet finds them in the scene's run."""
+    from . import geometry
+    from .mesh import mesh_for_shape
+    from .state import np_scalar
+    from .topology import MeshTopology
+
+    axisym = scene.scene.geometry == "axisymmetric"
+    f = np.float64 if scene.scene.precision == "float64" else np.float32
+    r_max = seg_max = 0.0
+    for b in scene.bodies:
+        if b.method == "sph":
+            ps = geometry.particles_for_shape(b.shape, b.spacing, axisym)
+            r_max = max(r_max, float((0.5 * np.sqrt(ps.area)).astype(f).max()))
+        else:
+            m = mesh_for_shape(b.shape, b.spacing, b.mesh, axisym, f"body {b.name!r}")
+            e = contact_edges(MeshTopology(m.cell_start, m.cell_nodes, m.n_nodes).boundary_edges, m.points, axisym)
+            if len(e):
+                seg_max = max(seg_max, float(np.linalg.norm(m.points[e[:, 1]] - m.points[e[:, 0]], axis=1).max()))
+    return search_radii(r_max, seg_max)
 # a facet is in thermal contact when its gap is below this fraction of the larger of its and its feature's sizes
 # (particle spacing, segment length)
 HEAT_GAP = 0.25
@@ -224,8 +253,7 @@ class ContactSet:
         if mesh:
             e = mesh.boundary_edges
             x = mesh.x.numpy()
-            if axisym:  # the axis is a symmetry line, not a surface
-                e = e[~((x[e[:, 0], 1] == 0.0) & (x[e[:, 1], 1] == 0.0))]
+            e = contact_edges(e, x, axisym)
             node_of = np.unique(e.ravel()).astype(np.int32)
             local = np.full(mesh.n_nodes, -1)
             local[node_of] = np.arange(len(node_of)) + n_sph
@@ -296,7 +324,13 @@ class ContactSet:
         self.s_gap, self.load = wp.zeros(n, dtype=scalar, device=device), wp.zeros(n, dtype=scalar, device=device)
         self.s_fbody = wp.zeros(n, dtype=int, device=device)
         self.s_j, self.s_dx = wp.zeros(n, dtype=K.vec2, device=device), wp.zeros(n, dtype=K.vec2, device=device)
-        dims = auto_dims(n)
+        # Enough buckets that no query spans more cells than the grid has along a side: Warp then visits a row's
+        # buckets once in wrapped order (hashgrid.h: hash_grid_query_end), and the candidates' order would depend on
+        # the grid's size, so a batch's scene (a larger grid) would sum in another order than its run alone. The
+        # widest query: the surface normals' (NORMAL_REACH r_max, tripled by the axis' mirror images).
+        widest = max(self.r_slave, self.r_gather, 2.25 * seg_max + self.r_slave, 3.0 * kc.NORMAL_REACH * r_max,
+                     kc.PLANE_REACH * r_max)
+        dims = max(auto_dims(n), math.ceil(2.0 * widest / self.r_slave) + 2)
         self.grid = wp.HashGrid(dims, dims, 1, device=device)
         self.surface_below = scalar(SURFACE_BELOW)
         self.n_bodies = len(scene.bodies)

@@ -29,6 +29,6 @@ class Passes(Penalty):
     def launch(self):
         self.s.contact.launch()
 
-    def summary(self) -> dict:
-        """summary.json "contacts": the pairs and their rules."""
-        return {"contacts": self.s.contact.describe(self.s.scene)}
+    def summary(self, scene: int | None = None) -> dict:
+        """summary.json "contacts": the pairs and their rules (scene=k: scene k's of a batch, by its names)."""
+        return {"contacts": self.s.contact.describe(self.s.scene, scene)}
