@@ -11,7 +11,8 @@ Batched runs (warp_impact/batch.py) advance several scenes in the same
 launches, each with its own clock: scene s owns clock[s * N_CLOCK + slot]
 and counters[s * N_COUNTERS + slot] (one scene: s = 0, the layout above).
 An element finds its scene in a per-element ``scene`` array, which is empty
-(size 0) in an ordinary run; choose_dt / commit_dt run one thread per scene.
+(size 0) in an ordinary run; choose_dt / choose_dt_local / commit_dt run one
+thread per scene (local steps: each scene has its own cycle of levels).
 A scene that has reached its stop (t >= t_stop after the half kick, dt^(n-1/2)
 = 0) or has faulted is HELD: the stress and force kernels leave its elements
 alone, so the zero steps it takes while the host or its batch partners catch

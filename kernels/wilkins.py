@@ -32,6 +32,11 @@ Polygons of n > 4 nodes have 2n - 3 - 3 strain-free modes per cell and a
 mesh of them has about 2 nodes per cell, so the stiffness part is what holds
 polygon meshes together; quads barely feel it. The work of both parts is
 returned to the cell's internal energy (total energy is conserved).
+
+Batches (kernels/clock.py): a cell or node finds its scene in cell_scene /
+node_scene (empty in a run of one scene) and reads that scene's clock,
+counters (substep, faults) and walls; the cells and nodes of a scene that
+waits at its stop or has faulted (held) are left untouched.
 """
 
 import functools

@@ -299,3 +299,34 @@ def test_contact_scenes_of_other_spacings_are_refused_before_anything_is_built(t
     with pytest.raises(SceneError, match="contact grids differ"):
         run_scenes(scs, [tmp_path / "a", tmp_path / "b"])
     assert not (tmp_path / "a").exists()
+
+
+def test_a_wilkins_scene_that_goes_unstable_fails_alone_with_its_own_message(tmp_path):
+    """A NaN velocity put into node 5 of scene 1 (Wilkins Taylor bars) after the t = 0 step: scene 1 fails with
+    the message of its run alone (step, time, body, the node's index in its own mesh: scene 1's nodes follow
+    scene 0's in the batch); scene 0 completes as alone."""
+    import json
+
+    from test_batched import physics
+
+    from warp_impact.runner import run_scene, run_scenes
+
+    scs = effect_batches()["taylor_local"]
+
+    def poison(view, when):
+        if when == "start":
+            s = getattr(view, "solver", view)  # a run alone passes its solver
+            lo = s.scene_ranges["nodes"][getattr(view, "k", 0)][0]
+            a = s.mesh.v.numpy()
+            a[lo + 5] = np.nan
+            s.mesh.v.assign(a)
+
+    with pytest.raises(Exception, match="non-finite"):
+        run_scene(scs[1], tmp_path / "alone", progress=False, probe=poison)
+    alone = json.loads((tmp_path / "alone" / "summary.json").read_text())
+    ok = run_scene(scs[0], tmp_path / "ok", progress=False)
+    res = run_scenes(scs, [tmp_path / "b0", tmp_path / "b1"], probes=[None, poison])
+    assert [r["status"] for r in res] == ["completed", "failed"]
+    # the NaN reaches the neighbouring nodes through their cells within the step: the lowest index is named
+    assert res[1]["error"] == alone["error"] and "body 'bar', node 4 at" in alone["error"], alone["error"]
+    assert physics(res[0]) == physics(ok)

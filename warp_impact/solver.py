@@ -12,8 +12,12 @@ is captured once in a graph (CUDA and CPU) and replayed.
 A batch (warp_impact/batch.py) is one Solver for several scenes of one
 structure: ``Solver(merged, batch=scenes)`` with the scenes' bodies side by
 side in the merged scene; each scene keeps its own clock, time step, walls
-and conduction substeps (kernels/clock.py), and no neighbour pair crosses
-scenes (kernels/neighbors.py: GroupedHashGridList).
+and conduction substeps (kernels/clock.py), and no neighbour or contact pair
+crosses scenes (kernels/neighbors.py: GroupedHashGridList, GroupedCellList;
+contact.py: the grouped contact grid). Particles, nodes and cells carry
+their scene (empty arrays in a run of one scene); scene_ranges gives each
+scene's contiguous range of particles, nodes, cells, bodies and materials,
+mixture_stats(scene=k) and the stages' summary(scene=k) a scene's own.
 """
 
 from __future__ import annotations
