@@ -150,17 +150,20 @@ def moving_pair(method_a, method_b, n, t1, vb=-40.0, heat="", **kw):
     return dataclasses.replace(sc, bodies=bodies, output=dataclasses.replace(sc.output, every=0.0))
 
 
-def test_sph_and_wilkins_bodies_in_contact_with_heat_batch_bit_for_bit():
-    """An SPH body and a Wilkins body pressed together with heat across the contact, two scenes of other
-    sizes, speeds and temperatures (same spacings: the contact grid is shared, contact.py)."""
-    scs = [moving_pair("sph", "wilkins", 10, 1300.0), moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0)]
+@pytest.mark.parametrize("methods", [("sph", "wilkins"), ("wilkins", "wilkins"), ("sph", "sph")])
+def test_bodies_in_contact_with_heat_batch_bit_for_bit(methods):
+    """Two bodies (SPH and Wilkins, both Wilkins, both SPH) pressed together with heat across the contact and
+    conduction in each, two scenes of other sizes, speeds and temperatures (same spacings: the contact grid is
+    shared, contact.py)."""
+    scs = [moving_pair(*methods, 10, 1300.0), moving_pair(*methods, 14, 900.0, vb=-70.0)]
     solvers = assert_batch_reproduces(scs, [[1e-9, 3e-9], [2e-9, 4e-9]])
     batch = Solver(merge(scs), "cpu", batch=scs)  # summary.json "contacts" of each scene: its run's
     for k, s in enumerate(solvers):
         assert batch.stage("contact_passes").summary(scene=k) == s.stage("contact_passes").summary()
     for s in solvers:
         assert s.contact.heat and s.contact.passes
-        assert s.mesh.temp.numpy().max() > chs.T2 + 1.0  # heat crossed into the Wilkins body
+        b = s.mesh or s.p  # body b: heat crossed into it
+        assert b.temp.numpy()[(s.mesh.cell_body if s.mesh else s.p.body).numpy() == 1].max() > chs.T2 + 1.0
 
 
 MIX = ['{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
