@@ -243,27 +243,46 @@ def effect_batches():
 PER_SCENE_PENDING = ("contacts", "mixture_eos")
 
 
-def run_driver(tmp_path, scs):
+def run_driver(tmp_path, scs, states=None):
+    """The scenes run alone (runner.run_scene) and as one batch (runner.run_scenes): (summaries alone, batched,
+    per scene (physics texts alone, batched, history.csv alone, batched)); states: a list that receives per
+    scene (the final state of its run alone, of its view in the batch), as a checkpoint would hold them."""
     from test_batched import physics
 
     from warp_impact.runner import run_scene, run_scenes
 
-    alone = [run_scene(sc, tmp_path / f"a{k}", progress=False) for k, sc in enumerate(scs)]
-    together = run_scenes(scs, [tmp_path / f"b{k}" for k in range(len(scs))])
+    ends = {}
+
+    def keep(key):
+        def probe(view, when):
+            if when == "end":
+                ends[key] = view.export_state()
+        return probe
+
+    alone = [run_scene(sc, tmp_path / f"a{k}", progress=False, probe=keep(("a", k))) for k, sc in enumerate(scs)]
+    together = run_scenes(scs, [tmp_path / f"b{k}" for k in range(len(scs))],
+                          probes=[keep(("b", k)) for k in range(len(scs))])
     texts = [(physics(a), physics(b), (tmp_path / f"a{k}" / "history.csv").read_text(),
               (tmp_path / f"b{k}" / "history.csv").read_text()) for k, (a, b) in enumerate(zip(alone, together))]
+    if states is not None:
+        states += [(ends[("a", k)], ends[("b", k)]) for k in range(len(scs))]
     return alone, together, texts
 
 
 @pytest.mark.parametrize("name", ["contact_heat", "taylor_local", "mixture"])
 def test_each_combination_of_effects_batched_through_the_driver_gives_its_runs_files(name, tmp_path):
-    """Every summary.json value but those SceneView does not read per scene yet, and every history row,
-    bit for bit."""
+    """Every summary.json value but those SceneView does not read per scene yet, every history row and the
+    final state (every array a checkpoint holds), bit for bit."""
     import json
 
     from test_batched import physics
 
-    alone, together, texts = run_driver(tmp_path, effect_batches()[name])
+    states = []
+    alone, together, texts = run_driver(tmp_path, effect_batches()[name], states)
+    for k, (sa, sb) in enumerate(states):  # every array a checkpoint holds, cut out of the batch's (SceneView)
+        assert sa.keys() == sb.keys()
+        for key in sa:
+            assert np.array_equal(sa[key], sb[key], equal_nan=True), (k, key)
     for k, (a, b) in enumerate(zip(alone, together)):
         strip = {key: v for key, v in json.loads(physics(a)).items() if key not in PER_SCENE_PENDING}
         assert strip == {key: v for key, v in json.loads(physics(b)).items() if key not in PER_SCENE_PENDING}, k

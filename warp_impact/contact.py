@@ -63,6 +63,10 @@ from .state import np_scalar
 
 SURFACE_BELOW = 0.95
 
+# a facet is in thermal contact when its gap is below this fraction of the larger of its and its feature's sizes
+# (particle spacing, segment length)
+HEAT_GAP = 0.25
+
 
 def search_radii(r_max: float, seg_max: float) -> tuple:
     """What the contact grid and its kernels take of a scene's sizes (r_max: the largest particle half spacing,
@@ -85,7 +89,6 @@ def scene_search_radii(scene) -> tuple:
     particle half spacing and the longest boundary segment, as ContactSet finds them in the scene's run."""
     from . import geometry
     from .mesh import mesh_for_shape
-    from .state import np_scalar
     from .topology import MeshTopology
 
     axisym = scene.scene.geometry == "axisymmetric"
@@ -101,9 +104,6 @@ def scene_search_radii(scene) -> tuple:
             if len(e):
                 seg_max = max(seg_max, float(np.linalg.norm(m.points[e[:, 1]] - m.points[e[:, 0]], axis=1).max()))
     return search_radii(r_max, seg_max)
-# a facet is in thermal contact when its gap is below this fraction of the larger of its and its feature's sizes
-# (particle spacing, segment length)
-HEAT_GAP = 0.25
 
 
 def heat_on(scene, c) -> bool:
