@@ -196,10 +196,16 @@ def test_a_case_that_goes_unstable_stops_alone_with_its_own_message(tmp_path, de
     assert same(physics(res[0]), physics(ok[0]), device) and same(physics(res[2]), physics(ok[1]), device)
 
 
-def test_what_cannot_be_batched_is_refused_before_anything_runs(tmp_path):
+def test_what_cannot_be_batched_is_refused_before_anything_runs(tmp_path, monkeypatch):
+    import warp_impact.solver as solver
+
+    # on the CPU every effect is batched (tests/test_batched_effects.py); batches on CUDA are refused
+    monkeypatch.setattr(solver, "resolve_device", lambda name: "cuda:0")
+    monkeypatch.delenv(CUDA_ENV, raising=False)
     f = write(tmp_path, SWEEP6 + '[set]\n"body.p.method" = "wilkins"\n"body.p.mesh" = "quad"\n')
-    with pytest.raises(SceneError, match=r"batch = 2: case 0: Wilkins bodies are not batched"):
+    with pytest.raises(SceneError, match=r"batch = 2: case 0: batches are not run on CUDA yet"):
         run_sweep(load_sweep(f, out=str(tmp_path / "w")), progress=False, batch=2)
+    monkeypatch.undo()
     assert not (tmp_path / "w").exists()
     f = write(tmp_path, SWEEP6)
     assert main(["sweep", str(f), "--batch", "0", "--quiet"]) == 2

@@ -23,14 +23,25 @@ counts; the ones that are done wait, held, until the last one ends, so a
 batch costs about (its largest step count) x (all its particles). The
 sweep therefore batches cases of similar estimated step counts together.
 
-Cases must share their structure: the same bodies (all SPH) in the same
+Cases must share their structure: the same bodies (methods) in the same
 order, geometry, precision, device, [physics], [numerics] and number of
 rigid walls; they may differ in every value (sizes, spacings and so particle
-counts, speeds, temperatures, materials, end times, cfl, wall positions).
-Not batched, refused with a message: Wilkins bodies, contact between
-bodies, mixture materials, local time steps; and any batch on CUDA (on_cuda_refused: there a batched case departs from its
-one-by-one run beyond round-off, measured on an H100 and an H200, cause
-not found yet; the one-by-one runs match the CPU).
+and cell counts, speeds, temperatures, materials, end times, cfl, wall
+positions). Every effect is batched on the CPU (tests/test_batched.py,
+tests/test_batched_effects.py): SPH and Wilkins bodies (nodes and cells carry
+their scene as particles do: solver.scene_ranges gives each scene's
+contiguous range of particles, nodes, cells, bodies and materials), local
+time steps (each scene its own cycle of levels), mixture materials (their
+EOS statistics per material, so per scene: solver.mixture_stats(scene=k)),
+conduction in particles and cells, contact and heat across contacts (pairs
+within a scene only; the contact grid grouped by scene and each scene's
+neighbour lists from its own CellList, so that every candidate comes in the
+order of its own run). Scenes in contact must share the contact grid's
+radii (the same spacings; contact.search_radii): a batch of others is
+refused when it is built. Not batched, refused with a message: any batch on
+CUDA (on_cuda_refused: there a batched case departs from its one-by-one run
+beyond round-off, measured on an H100 and an H200, cause not found yet; the
+one-by-one runs match the CPU).
 
 Each scene of a batch writes the results of its own run: summary, history,
 frames and checkpoints (SceneView cuts the scene's part out of every array by
@@ -76,15 +87,6 @@ def unbatchable(scene, device: str | None = None) -> str | None:
     why = on_cuda_refused(device or scene.scene.device)
     if why:
         return why
-    f = features(scene)
-    if f.wilkins:
-        return "Wilkins bodies are not batched (SPH bodies only)"
-    if f.contact:
-        return "bodies in contact are not batched (one body per scene, or physics.contact = \"off\")"
-    if f.mixture:
-        return "mixture materials are not batched (their EOS statistics are per run)"
-    if f.local:
-        return "local time steps are not batched"
     return None
 
 
@@ -109,6 +111,15 @@ def check(scenes, device: str | None = None) -> None:
             raise SceneError(f"{sc.source}: cannot be batched with {scenes[0].source}: the scenes differ in "
                              "structure (bodies, methods, geometry, precision, device, [physics], [numerics] or "
                              "boundaries), not only in values")
+    if features(scenes[0]).contact:
+        from .contact import scene_search_radii
+
+        radii = scene_search_radii(scenes[0])
+        for sc in scenes[1:]:
+            if scene_search_radii(sc) != radii:
+                raise SceneError(f"{sc.source}: cannot be batched with {scenes[0].source}: their contact grids differ "
+                                 "(other particle spacings or boundary segment lengths: contact.search_radii); "
+                                 "scenes in contact are batched only with the same spacings")
 
 
 def estimated_steps(scene) -> float:
@@ -125,7 +136,8 @@ def merge(scenes):
 
     mats, bodies, bounds, contacts, initial = [], [], [], [], []
     for k, sc in enumerate(scenes):
-        mats += [dataclasses.replace(m, name=rn(k, m.name)) for m in sc.materials]
+        mats += [dataclasses.replace(m, name=rn(k, m.name), mixture=m.mixture and dataclasses.replace(
+            m.mixture, components=tuple(rn(k, c) for c in m.mixture.components))) for m in sc.materials]
         bodies += [dataclasses.replace(b, name=rn(k, b.name), material=rn(k, b.material)) for b in sc.bodies]
         bounds += [dataclasses.replace(b, body=rn(k, b.body), name=rn(k, b.name)) for b in sc.boundaries]
         contacts += [dataclasses.replace(c, bodies=tuple(rn(k, x) for x in c.bodies), master=rn(k, c.master),

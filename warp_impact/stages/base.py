@@ -59,5 +59,6 @@ class Stage:
     def launch(self) -> None:
         raise NotImplementedError
 
-    def summary(self) -> dict:
+    def summary(self, scene: int | None = None) -> dict:
+        """What the stage adds to summary.json; scene=k: of scene k of a batch alone (its own names)."""
         return {}
