@@ -33,8 +33,8 @@ FAULT_NONE, FAULT_NONFINITE, FAULT_DT_COLLAPSE, FAULT_TANGLED, FAULT_OVERFLOW = 
 (
     TOT_MASS, TOT_PX, TOT_PY, TOT_KE, TOT_IE, TOT_WP, TOT_HEAT, TOT_PEFF_X, TOT_PEFF_Y, TOT_MEFF,
     TOT_XMIN, TOT_XMAX, TOT_YMIN, TOT_YMAX, TOT_TMAX, TOT_EPSMAX, TOT_PEAK_P, TOT_PEAK_T,
-    TOT_JX, TOT_JY, N_TOTALS,
-) = range(21)
+    TOT_JX, TOT_JY, TOT_MX, TOT_MY, N_TOTALS,
+) = range(23)  # TOT_MX, TOT_MY: the first mass moments sum m x, sum m y (centre of mass, gravity's work)
 
 
 MODULE = "warp_impact_clock"
@@ -126,8 +126,9 @@ def commit_dt(clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int)):
 
 @wp.func(module=MODULE)
 def add_motion(totals: wp.array2d(dtype=wp.float64), b: int, m: wp.float64, meff: wp.float64, v: wp.vec2d,
-               lo: wp.vec2d, hi: wp.vec2d, impulse: wp.vec2d):
-    """Mass, momentum (carried and effective), kinetic energy, extents [lo, hi] and wall impulse of a point."""
+               x: wp.vec2d, lo: wp.vec2d, hi: wp.vec2d, impulse: wp.vec2d):
+    """Mass, momentum (carried and effective), kinetic energy, first mass moment m x, extents [lo, hi] and
+    wall impulse of a point at x."""
     wp.atomic_add(totals, b, TOT_MASS, m)
     wp.atomic_add(totals, b, TOT_PX, m * v[0])
     wp.atomic_add(totals, b, TOT_PY, m * v[1])
@@ -135,6 +136,8 @@ def add_motion(totals: wp.array2d(dtype=wp.float64), b: int, m: wp.float64, meff
     wp.atomic_add(totals, b, TOT_MEFF, meff)
     wp.atomic_add(totals, b, TOT_PEFF_X, meff * v[0])
     wp.atomic_add(totals, b, TOT_PEFF_Y, meff * v[1])
+    wp.atomic_add(totals, b, TOT_MX, m * x[0])
+    wp.atomic_add(totals, b, TOT_MY, m * x[1])
     wp.atomic_min(totals, b, TOT_XMIN, lo[0])
     wp.atomic_max(totals, b, TOT_XMAX, hi[0])
     wp.atomic_min(totals, b, TOT_YMIN, lo[1])
@@ -163,13 +166,32 @@ def add_temperature(totals: wp.array2d(dtype=wp.float64), b: int, m: wp.float64,
 
 
 @wp.func(module=MODULE)
+def coulomb(v: wp.vec2d, nw: wp.vec2d, dvn: wp.float64, mu: wp.float64) -> tuple[wp.vec2d, wp.float64]:
+    """Kinematic Coulomb friction of a wall (unit normal nw) whose normal impulse per mass this step is
+    dvn >= 0: the tangential velocity is reduced by mu dvn, and stopped where that would reverse it (stick).
+    Returns (v, q), q = the kinetic energy per mass the friction removed (J/kg, >= 0)."""
+    vn = wp.dot(v, nw)
+    vt = v - nw * vn
+    s = wp.length(vt)
+    r = mu * dvn
+    if r >= s:  # stick (also v_t = 0)
+        return nw * vn, wp.float64(0.5) * s * s
+    return v - vt * (r / s), r * (s - wp.float64(0.5) * r)  # 1/2 (s^2 - (s - r)^2)
+
+
+@wp.func(module=MODULE)
 def rigid_walls(x: wp.vec2d, v: wp.vec2d, offset: wp.float64, wall_point: wp.array(dtype=wp.vec2d),
-                wall_normal: wp.array(dtype=wp.vec2d), dt_new: wp.float64, first: int,
-                n_walls: int) -> tuple[wp.vec2d, wp.vec2d]:
-    """Frictionless rigid walls first .. first + n_walls - 1 (a batch: the point's scene's walls), shared by
-    particles (offset: half spacing) and nodes (offset 0): a point past a wall is put on it and its approach
-    velocity removed. Returns (x, v). At a stop (dt = 0) x does not move, and the constraint acts at the
+                wall_normal: wp.array(dtype=wp.vec2d), wall_mu: wp.array(dtype=wp.float64), dt_new: wp.float64,
+                first: int, n_walls: int) -> tuple[wp.vec2d, wp.vec2d, wp.float64]:
+    """Rigid walls first .. first + n_walls - 1 (a batch: the point's scene's walls), shared by particles
+    (offset: half spacing) and nodes (offset 0): a point past a wall is put on it and its approach velocity
+    removed. With friction (wall_mu, one per wall, empty when every wall is frictionless) the wall's normal
+    impulse dv_n also brakes the tangential velocity (coulomb), and the drift of this step is redone with the
+    braked velocity (x += dv_t dt): the friction impulse acts as part of the kick, so a point pressed on the
+    wall by a constant a_n slows down by exactly mu a_n. Returns (x, v, q): q is the friction's dissipation
+    per mass (J/kg; 0 without friction). At a stop (dt = 0) x does not move, and the constraint acts at the
     next drift."""
+    q = wp.float64(0.0)
     if dt_new == wp.float64(0.0):
         n_walls = 0
     for w in range(first, first + n_walls):
@@ -180,5 +202,10 @@ def rigid_walls(x: wp.vec2d, v: wp.vec2d, offset: wp.float64, wall_point: wp.arr
             vn = wp.dot(v, nw)
             if vn < wp.float64(0.0):
                 v = v - nw * vn
-    return x, v
-
+                if wall_mu.shape[0] > 0:
+                    if wall_mu[w] > wp.float64(0.0):
+                        vf, dq = coulomb(v, nw, -vn, wall_mu[w])
+                        x = x + (vf - v) * dt_new
+                        v = vf
+                        q = q + dq
+    return x, v, q

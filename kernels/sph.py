@@ -614,6 +614,8 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         half_spacing: wp.array(dtype=scalar),
         wall_point: wp.array(dtype=wp.vec2d),
         wall_normal: wp.array(dtype=wp.vec2d),
+        wall_mu: wp.array(dtype=wp.float64),
+        gravity: vec2,
         scene: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         # Data in:
@@ -634,9 +636,10 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         impulse: wp.array(dtype=vec2),
         counters: wp.array(dtype=int),
     ):
-        """Kick v by a^n over (dt^(n-1/2) + dt^(n+1/2)) / 2, drift x (plus the particle shift in the shift
-        variant; shift_dx is None otherwise); rigid frictionless walls (a batch: each scene has the same number
-        of walls, stored scene after scene)."""
+        """Kick v by a^n (plus gravity) over (dt^(n-1/2) + dt^(n+1/2)) / 2, drift x (plus the particle shift in
+        the shift variant; shift_dx is None otherwise); rigid walls (a batch: each scene has the same number of
+        walls, stored scene after scene, as their friction coefficients wall_mu), whose friction work enters
+        the particle's internal energy (and its temperature when heated)."""
         i = wp.tid()
         s = scene_of(scene, i)
         c0 = s * N_CLOCK
@@ -644,7 +647,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         vol[i] = vol_next[i]
         dt_new = clock[c0 + DT_NEXT]
         kick = scalar(wp.float64(0.5) * (clock[c0 + DT_HALF] + dt_new))
-        ai = acc[i]
+        ai = acc[i] + gravity  # gravity = 0 adds exactly nothing
         vi = v[i] + ai * kick
         # viscous heat at the time-centred velocity v + a kick / 2: the pair forces' work over the kick is
         # sum_i m_i a_visc,i . (v_i + a_i kick / 2) kick, so each particle adds to its heat at v^(n-1/2)
@@ -674,12 +677,20 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                 vi = vec2(vi[0], -vi[1])
         if wall_point.shape[0] > 0:
             n_walls = wall_point.shape[0] // (clock.shape[0] // N_CLOCK)
-            xw, vw = rigid_walls(xi, wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])),
-                                 wp.float64(half_spacing[i]), wall_point, wall_normal, dt_new, s * n_walls, n_walls)
+            xw, vw, q = rigid_walls(xi, wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])),
+                                    wp.float64(half_spacing[i]), wall_point, wall_normal, wall_mu, dt_new,
+                                    s * n_walls, n_walls)
             v_wall = vec2(scalar(vw[0]), scalar(vw[1]))
-            impulse[i] = impulse[i] + (v_wall - vi) * mass[i]
+            impulse[i] = impulse[i] + (v_wall - vi) * mass[i]  # normal and friction impulse
             xi = xw
             vi = v_wall
+            if q > wp.float64(0.0):  # the friction's work, dissipated in the particle that slid
+                dq = scalar(q)
+                energy[i] = energy[i] + dq
+                if wp.static(heating):
+                    t_f = temp[i] + dq / materials[mat_id[i]].specific_heat
+                    temp[i] = t_f
+                    peak_t[i] = wp.max(peak_t[i], t_f)
         ok = wp.isfinite(xi) and wp.isfinite(vi) and wp.isfinite(energy[i])
         if not ok:
             if wp.atomic_add(counters, k0 + FAULT, 0) == FAULT_NONE:
@@ -754,7 +765,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         if impulse.shape[0] > 0:
             j = wp.vec2d(wp.float64(impulse[i][0]), wp.float64(impulse[i][1]))
         add_motion(totals, b, m, wp.float64(meff[i]), wp.vec2d(wp.float64(v[i][0]), wp.float64(v[i][1])),
-                   x[i] - hs, x[i] + hs, j)
+                   x[i], x[i] - hs, x[i] + hs, j)
         add_material(totals, b, m, wp.float64(energy[i]), wp.float64(w_plastic[i]), wp.float64(eps_p[i]),
                      wp.float64(peak_p[i]))
         if wp.static(use_temperature):

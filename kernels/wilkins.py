@@ -499,11 +499,13 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         energy: wp.array(dtype=scalar),
         temp: wp.array(dtype=scalar),
         peak_t: wp.array(dtype=scalar),
+        corner_friction: wp.array(dtype=scalar),
     ):
         """After the kick: the work of the anti-hourglass (and sub-zonal) corner forces over the kick,
         -F . (v^(n-1/2) + v^(n+1/2)) / 2 * kick, returned to the cell as internal energy (heat): exactly
         what the forces took from the kinetic energy, so they exchange energy without creating any (with
-        v^(n-1/2) alone the exchange gained |F|^2 kick^2 / 2m every step)."""
+        v^(n-1/2) alone the exchange gained |F|^2 kick^2 / 2m every step). With wall friction the cell also
+        takes the friction work its corners gathered since its last update (corner_friction, emptied)."""
         c = wp.tid()
         kick = scalar(wp.float64(0.5) * (clock[DT_HALF] + clock[DT_NEXT]))
         if wp.static(local):  # only the cells whose impulse the nodes took in this base step
@@ -515,6 +517,12 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         for k in range(cell_start[c], cell_start[c + 1]):
             p_new -= wp.dot(corner_hg[k], v[cell_nodes[k]])
         de = scalar(0.5) * (hg_power[c] + p_new) * kick / cell_mass[c]
+        if corner_friction.shape[0] > 0:
+            w_f = scalar(0.0)
+            for k in range(cell_start[c], cell_start[c + 1]):
+                w_f += corner_friction[k]
+                corner_friction[k] = scalar(0.0)
+            de = de + w_f / cell_mass[c]
         energy[c] = energy[c] + de
         if wp.static(heating):
             t_new = temp[c] + de / materials[mat_id[c]].specific_heat
@@ -530,18 +538,23 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         on_axis: wp.array(dtype=int),
         wall_point: wp.array(dtype=wp.vec2d),
         wall_normal: wp.array(dtype=wp.vec2d),
+        wall_mu: wp.array(dtype=wp.float64),
+        gravity: vec2,
         clock: wp.array(dtype=wp.float64),
         # Data in:
         corner_force: wp.array(dtype=vec2),
         # Data in/out:
         corner_impulse: wp.array(dtype=vec2),
+        corner_friction: wp.array(dtype=scalar),
         x: wp.array(dtype=wp.vec2d),
         v: wp.array(dtype=vec2),
         impulse: wp.array(dtype=vec2),
         counters: wp.array(dtype=int),
     ):
-        """Gather the corner forces of node k (no atomics), kick, drift, rigid walls; nodes on the
-        axis of an axisymmetric body stay on it (v_r = 0: the symmetry condition)."""
+        """Gather the corner forces of node k (no atomics), kick (plus gravity), drift, rigid walls; nodes on the
+        axis of an axisymmetric body stay on it (v_r = 0: the symmetry condition). The walls' friction work (J)
+        is shared equally among the node's corners (corner_friction, empty without friction), for cell_heat to
+        put into their cells."""
         k = wp.tid()
         m = node_mass[k]
         dt_new = clock[DT_NEXT]
@@ -557,18 +570,22 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
             for c in range(node_start[k], node_start[k + 1]):
                 f += corner_force[node_corners[c]]
             dv = f * (scalar(wp.float64(0.5) * (clock[DT_HALF] + dt_new)) / m)
-        vk = v[k] + dv
+        vk = v[k] + dv + gravity * scalar(wp.float64(0.5) * (clock[DT_HALF] + dt_new))  # gravity = 0: exactly v + dv
         if wp.static(axisym):
             if on_axis[k] != 0:
                 vk = vec2(vk[0], scalar(0.0))
         xk = x[k] + wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])) * dt_new
         if wall_point.shape[0] > 0:
-            xw, vw = ks.rigid_walls(xk, wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])), wp.float64(0.0),
-                                    wall_point, wall_normal, dt_new, 0, wall_point.shape[0])
+            xw, vw, q = ks.rigid_walls(xk, wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])), wp.float64(0.0),
+                                       wall_point, wall_normal, wall_mu, dt_new, 0, wall_point.shape[0])
             v_wall = vec2(scalar(vw[0]), scalar(vw[1]))
-            impulse[k] = impulse[k] + (v_wall - vk) * m
+            impulse[k] = impulse[k] + (v_wall - vk) * m  # normal and friction impulse
             xk = xw
             vk = v_wall
+            if q > wp.float64(0.0):
+                share = scalar(q) * m / scalar(float(node_start[k + 1] - node_start[k]))
+                for c in range(node_start[k], node_start[k + 1]):
+                    corner_friction[node_corners[c]] = corner_friction[node_corners[c]] + share
         if wp.isfinite(xk) and wp.isfinite(vk):
             x[k] = xk
             v[k] = vk
@@ -595,7 +612,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         j = wp.vec2d()
         if impulse.shape[0] > 0:
             j = wp.vec2d(wp.float64(impulse[k][0]), wp.float64(impulse[k][1]))
-        ks.add_motion(totals, body[k], m, m, wp.vec2d(wp.float64(v[k][0]), wp.float64(v[k][1])), x[k], x[k], j)
+        ks.add_motion(totals, body[k], m, m, wp.vec2d(wp.float64(v[k][0]), wp.float64(v[k][1])), x[k], x[k], x[k], j)
 
     @kernel
     def cell_totals(

@@ -92,8 +92,8 @@ def structure(scene) -> tuple:
     """What the scenes of one batch must share (values aside)."""
     f = features(scene)
     return (dataclasses.replace(f, walls=len(f.walls)), scene.scene.geometry, scene.scene.precision,
-            scene.scene.device, scene.physics, scene.numerics, tuple(b.method for b in scene.bodies),
-            len(scene.boundaries))
+            scene.scene.device, scene.scene.gravity, scene.physics, scene.numerics,
+            tuple(b.method for b in scene.bodies), len(scene.boundaries))
 
 
 def check(scenes, device: str | None = None) -> None:
@@ -107,8 +107,8 @@ def check(scenes, device: str | None = None) -> None:
     for sc in scenes[1:]:
         if structure(sc) != first:
             raise SceneError(f"{sc.source}: cannot be batched with {scenes[0].source}: the scenes differ in "
-                             "structure (bodies, methods, geometry, precision, device, [physics], [numerics] or "
-                             "boundaries), not only in values")
+                             "structure (bodies, methods, geometry, precision, device, gravity, [physics], [numerics] "
+                             "or boundaries), not only in values")
 
 
 def estimated_steps(scene) -> float:

@@ -229,13 +229,18 @@ def _max_temperature(scene, solver, tot):
 
 
 def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
+    # stationary rigid walls do no work (their friction's work stays in the bodies as internal energy); their
+    # impulse, normal and tangential, enters the momentum balance. Gravity g is an external force: its work
+    # g . sum m (x - x0) (the first mass moments) and its impulse g M t enter the balances.
+    g = np.asarray(getattr(scene.scene, "gravity", (0.0, 0.0)), dtype=np.float64)
+    w_gravity = float(g @ (tot[:, [ks.TOT_MX, ks.TOT_MY]] - tot0[:, [ks.TOT_MX, ks.TOT_MY]]).sum(axis=0))
     e0 = tot0[:, ks.TOT_KE].sum() + tot0[:, ks.TOT_IE].sum()
-    e1 = tot[:, ks.TOT_KE].sum() + tot[:, ks.TOT_IE].sum()
-    # stationary rigid walls do no work; their impulse enters the momentum balance
+    e1 = tot[:, ks.TOT_KE].sum() + tot[:, ks.TOT_IE].sum() - w_gravity
     axes = [0] if solver.features.axisymmetric else [0, 1]  # radial momentum of rings is not conserved
     p0 = tot0[:, [ks.TOT_PX, ks.TOT_PY]].sum(axis=0)
     p1 = tot[:, [ks.TOT_PX, ks.TOT_PY]].sum(axis=0)
     j = (tot[:, [ks.TOT_JX, ks.TOT_JY]] - tot0[:, [ks.TOT_JX, ks.TOT_JY]]).sum(axis=0)
+    j = j + g * tot0[:, ks.TOT_MASS].sum() * solver.time()  # tot0: the totals at t = 0
     scale = max(np.abs(tot0[:, [ks.TOT_PX, ks.TOT_PY]]).sum(), 1e-300)
     mom_err = float(np.linalg.norm((p1 - p0 - j)[axes]) / scale)
     steps = solver.steps()
@@ -255,6 +260,7 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
             "peak_pressure": tot[k, ks.TOT_PEAK_P],
             "peak_temperature": tot[k, ks.TOT_PEAK_T] if has_t else t_temp[b],
             "wall_impulse": [tot[k, ks.TOT_JX], tot[k, ks.TOT_JY]],
+            "centre_of_mass": [tot[k, ks.TOT_MX] / tot[k, ks.TOT_MASS], tot[k, ks.TOT_MY] / tot[k, ks.TOT_MASS]],
             "length": tot[k, ks.TOT_XMAX] - tot[k, ks.TOT_XMIN],
         }
     nu = scene.numerics
@@ -267,6 +273,7 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
                        "cell_steps_per_s": solver.counts["cells"] * steps / wall if wall > 0 else 0.0},
         "energy_error": (e1 - e0) / e0 if e0 != 0 else 0.0,
         "momentum_error": mom_err,
+        "gravity_work": w_gravity,  # J (per unit depth in plane strain): in energy_error's balance
         "momentum_conserved": "sum(rho V v) (carried masses); effective_mass_momentum is reported per body",
         "singular_moment_fallbacks": solver.singular_fallbacks(),
         "mixture_eos": solver.mixture_stats(),  # element solves over the limit; 0s without mixtures

@@ -579,13 +579,14 @@ def _build_fixed(d: dict) -> Boundary:
 _BOUNDARY = _variant({
     "rigid_wall": ({"point": _F(_vec2(), doc="a point of the wall line"),
                     "normal": _F(_unit_normal(), doc="the wall's normal, towards the bodies (normalised on load)"),
-                    "friction": _F(_nonneg(), 0.0, doc="Coulomb coefficient: not available yet (issue 4), only 0 "
-                                                       "is accepted"),
+                    "friction": _F(_nonneg(), 0.0, doc="Coulomb coefficient of the kinematic friction: the wall's "
+                                                       "normal impulse brakes the tangential velocity by up to mu "
+                                                       "times it; the work heats the element that slid"),
                     "temperature": _F(_pos("K"), None, doc="wall temperature: not available yet (issue 5), refused; "
                                                            "walls are adiabatic", shown="none")},
-                   lambda d: Boundary(**d), "a fixed frictionless, adiabatic plane: an element that would pass it "
-                                            'is put on it, its normal velocity removed (no wall with [physics] '
-                                            'contact = "off")'),
+                   lambda d: Boundary(**d), "a fixed adiabatic plane, frictionless unless friction > 0: an element "
+                                            "that would pass it is put on it, its normal velocity removed (no "
+                                            'wall with [physics] contact = "off")'),
     "fixed": ({"body": _F(_text("the name of a [[body]]"), doc="the [[body]] held"),
                "region": _F(_REGION, doc="the body's elements (particles, cell centroids) inside it are held"),
                "velocity": _F(_VELOCITY, None, doc="a held velocity: not available yet, refused",
@@ -694,6 +695,10 @@ _SETTINGS = {
     "time_stepping": _F(_enum("global", "local"), "global",
                         doc='"global": one step for all; "local": per-cell steps of 2^l base steps (l <= 4) for '
                             "Wilkins bodies; not with SPH bodies or heat conduction"),
+    "gravity": _F(_vec2("an acceleration [gx, gy] (m/s^2)", unit="m/s^2"), (0.0, 0.0),
+                  doc="a uniform body force per mass on every body; its work enters the energy balance "
+                      "(summary.json gravity_work), its impulse the momentum balance; in axisymmetry along the "
+                      "axis only (gy = 0)"),
 }
 _PHYSICS = {
     "strength": _F(_boolean(), True, doc="deviatoric stress; false: hydrodynamic (G = 0, elastic model)"),
@@ -874,6 +879,7 @@ class SceneSettings:
     device: str = _d(_SETTINGS, "device")
     cfl: float = _d(_SETTINGS, "cfl")
     time_stepping: str = _d(_SETTINGS, "time_stepping")
+    gravity: tuple[float, float] = _d(_SETTINGS, "gravity")  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -1267,6 +1273,10 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
         with _at(source, f"[{name}]"):
             tables[name] = _fields(raw.get(name, {}), schema, f"a table [{name}]")
     settings = SceneSettings(**tables["scene"])
+    if settings.geometry == "axisymmetric" and settings.gravity[1] != 0.0:
+        with _at(source, "[scene]"):
+            raise _Bad("[gx, 0] in axisymmetry (a body force on rings acts along the axis x only)",
+                       list(settings.gravity), path=("gravity",))
     physics = Physics(**tables["physics"])
     out = tables["output"]
     if out["dir"] is None:
@@ -1383,9 +1393,6 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
             if b.type == "fixed" and not conduction:
                 raise _Bad('a held temperature needs heat conduction: [physics] thermal = true and a material with '
                            "thermal.conductivity > 0", kind="text", path=("temperature",))
-            if b.type == "rigid_wall" and b.friction != 0.0:
-                raise _Bad("0 (wall friction is not available yet, issue 4: walls are frictionless)", b.friction,
-                           path=("friction",))
             if b.type == "rigid_wall" and b.temperature is not None:
                 raise _Bad("no temperature on a rigid_wall: wall temperatures are not available yet (issue 5: "
                            "walls are adiabatic)", kind="text", path=("temperature",))

@@ -75,8 +75,8 @@ class Solver:
         nu = scene.numerics
         self.scalar = f.scalar
         self.batched = bool(batch)
-        self.sph_params = stages.sph.SphParams.from_numerics(nu, f.scalar)
-        self.mesh_params = stages.wilkins.MeshParams.from_numerics(nu, f.scalar)
+        self.sph_params = stages.sph.SphParams.from_numerics(nu, f.scalar, scene.scene.gravity)
+        self.mesh_params = stages.wilkins.MeshParams.from_numerics(nu, f.scalar, scene.scene.gravity)
         with wp.ScopedDevice(self.device):
             if f.sph:
                 self.K = ks.build_sph(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.mixture,

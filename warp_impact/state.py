@@ -42,6 +42,7 @@ class Particles:
     table: wp.array  # (T, Y) rows for tabulated_temperature
     wall_point: wp.array  # vec2d
     wall_normal: wp.array  # vec2d, unit, into the domain
+    wall_mu: wp.array  # float64 Coulomb coefficient per wall; None when every wall is frictionless
     # State:
     x: wp.array  # vec2d positions at t^n (m)
     v: wp.array  # vec2 velocities at t^(n-1/2), or t^n when synchronised (m/s)
@@ -80,10 +81,14 @@ class Particles:
 
 
 def wall_arrays(walls, device):
-    """Points and unit normals (into the domain) of the rigid walls, as vec2d arrays (maybe empty)."""
+    """Points and unit normals (into the domain) of the rigid walls, as vec2d arrays (maybe empty), and their
+    friction coefficients (float64, in the same order; None when every wall is frictionless: no friction
+    code runs, kernels/clock.py rigid_walls)."""
     p = np.array([w.point for w in walls], dtype=np.float64).reshape(-1, 2)
     n = np.array([w.normal for w in walls], dtype=np.float64).reshape(-1, 2)
-    return wp.array(p, dtype=wp.vec2d, device=device), wp.array(n, dtype=wp.vec2d, device=device)
+    mu = np.array([w.friction for w in walls], dtype=np.float64)
+    return (wp.array(p, dtype=wp.vec2d, device=device), wp.array(n, dtype=wp.vec2d, device=device),
+            wp.array(mu, dtype=wp.float64, device=device) if np.any(mu > 0) else None)
 
 
 def build_particles(scene, K, scalar, device, use_temperature, heating, walls, strength_on, body_index,
@@ -133,7 +138,7 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
         return wp.zeros(m, dtype=dtype, device=device)
 
     temp = arr(np.concatenate(temps).astype(f), scalar) if use_temperature else zeros(scalar, 0)
-    wall_p, wall_n = wall_arrays(walls, device)
+    wall_p, wall_n, wall_mu = wall_arrays(walls, device)
     return Particles(
         n=n,
         body_names=names,
@@ -147,6 +152,7 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
         table=table,
         wall_point=wall_p,
         wall_normal=wall_n,
+        wall_mu=wall_mu,
         x=arr(x, wp.vec2d),
         v=arr(np.concatenate(vels).astype(f), K.vec2),
         vol=arr(vol.astype(f), scalar),
@@ -221,6 +227,7 @@ class MeshCells:
     table: wp.array
     wall_point: wp.array
     wall_normal: wp.array
+    wall_mu: wp.array  # float64 Coulomb coefficient per wall; None when every wall is frictionless
     # State:
     x: wp.array  # vec2d node positions (m)
     x_ref: wp.array  # vec2d initial node positions (the hourglass stiffness' reference)
@@ -248,6 +255,8 @@ class MeshCells:
     cell_dt: wp.array  # the cell's own stable step (s)
     cell_elapsed: wp.array  # the period of its last update (s)
     corner_impulse: wp.array  # vec2 (K,): a cell's impulse for its nodes, consumed by node_update
+    corner_friction: wp.array = None  # (K,) J: wall friction work of a corner's node since its cell's last
+    #                                   cell_heat, which takes it; None without wall friction
     boundary_edges: object = None  # host (E, 2) int32: free-boundary edges a -> b, counter-clockwise, all bodies
     #                                (topology.boundary_edges)
     connectivity: tuple = ()  # host int32 copies (cell_start, cell_nodes) for output
@@ -304,7 +313,7 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
 
     vol0 = cmass / rho_cells
     temp = arr(np.concatenate(ctemp).astype(f), scalar) if use_temperature else zeros(scalar, 0)
-    wall_p, wall_n = wall_arrays(walls, device)
+    wall_p, wall_n, wall_mu = wall_arrays(walls, device)
     return MeshCells(
         n_nodes=n_nodes, n_cells=n_cells,
         cell_start=dev.cell_start, cell_nodes=dev.cell_nodes,
@@ -316,7 +325,7 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
         node_start=dev.node_start, node_corners=dev.node_corners,
         on_axis=arr((axisym & (x[:, 1] == 0.0)).astype(np.int32), int),
         materials=mats, table=table,
-        wall_point=wall_p, wall_normal=wall_n,
+        wall_point=wall_p, wall_normal=wall_n, wall_mu=wall_mu,
         x=arr(x, wp.vec2d), x_ref=arr(x, wp.vec2d), v=arr(np.concatenate(vel).astype(f), KW.vec2),
         impulse=zeros(KW.vec2, n_nodes if len(walls) else 0),
         vol=arr(vol0.astype(f), scalar), dev=zeros(KW.vec3, n_cells), pres=zeros(scalar, n_cells),
@@ -329,6 +338,7 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
         corner_x_prev=arr(x[cell_nodes], wp.vec2d) if local else zeros(wp.vec2d, 0),
         cell_dt=zeros(scalar, n_cells if local else 0), cell_elapsed=zeros(scalar, n_cells if local else 0),
         corner_impulse=zeros(KW.vec2, len(cell_nodes) if local else 0),
+        corner_friction=zeros(scalar, len(cell_nodes)) if wall_mu is not None else None,
         connectivity=(cell_start, cell_nodes),
         boundary_edges=topo.boundary_edges,
         topology=topo,
@@ -341,9 +351,10 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
 # SCRATCH per-step temporaries, written in a step before they are read (not in a checkpoint; a restart
 #         from a checkpoint without them is bit for bit: tests/test_restart.py).
 MODEL_ARRAYS = {
-    Particles: ("body", "mat_id", "mass", "h", "half_spacing", "radius", "table", "wall_point", "wall_normal"),
+    Particles: ("body", "mat_id", "mass", "h", "half_spacing", "radius", "table", "wall_point", "wall_normal",
+                "wall_mu"),
     MeshCells: ("cell_start", "cell_nodes", "cell_mass", "cell_body", "mat_id", "node_mass", "node_body",
-                "node_start", "node_corners", "on_axis", "table", "wall_point", "wall_normal", "x_ref"),
+                "node_start", "node_corners", "on_axis", "table", "wall_point", "wall_normal", "wall_mu", "x_ref"),
 }
 STATE_ARRAYS = {
     Particles: ("x", "v", "vol", "dev", "pres", "energy", "eps_p", "w_plastic", "temp", "peak_p", "peak_t",
@@ -351,7 +362,7 @@ STATE_ARRAYS = {
     # Wilkins cells keep their forces, viscosity and hourglass terms between their updates (local steps)
     MeshCells: ("x", "v", "impulse", "vol", "dev", "pres", "visc", "energy", "eps_p", "w_plastic", "temp", "peak_p",
                 "peak_t", "corner_force", "hg_power", "corner_hg", "hg_energy", "cell_level", "cell_t_last",
-                "corner_x_prev", "cell_dt", "cell_elapsed", "corner_impulse"),
+                "corner_x_prev", "cell_dt", "cell_elapsed", "corner_impulse", "corner_friction"),
 }
 SCRATCH_ARRAYS = {
     Particles: ("bmat", "self_grad", "vol_next", "sound", "av_switch", "acc", "edot", "av_acc", "meff", "nbr", "count",

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import warp as wp
 
 from ..kernels import neighbors as kn
 from .base import Stage, launch
@@ -24,14 +25,15 @@ class SphParams:
     art_dx: object  # the artificial stress' reference distance / h
     art_eps: object  # artificial stress epsilon (0: off)
     coef: object  # particle shift coefficient (0: off)
+    gravity: object  # vec2 [scene] gravity (m/s^2), added to a^n in the kick (0: adds exactly nothing)
 
     @classmethod
-    def from_numerics(cls, nu, scalar):
+    def from_numerics(cls, nu, scalar, gravity=(0.0, 0.0)):
         return cls(inv_h_factor=scalar(1.0 / nu.smoothing_length), guard=scalar(nu.singular_guard),
                    av_linear=scalar(nu.artificial_viscosity_linear),
                    av_quadratic=scalar(nu.artificial_viscosity_quadratic),
                    art_dx=scalar(1.0 / nu.smoothing_length), art_eps=scalar(nu.artificial_stress),
-                   coef=scalar(nu.particle_shift))
+                   coef=scalar(nu.particle_shift), gravity=wp.types.vector(2, scalar)(*gravity))
 
 
 class _SphStage(Stage):
@@ -108,8 +110,8 @@ def effective_masses(s) -> None:
 
 
 class Integrate(_SphStage):
-    """[particle_shift] the shift at x^n with dt^(n+1/2); the kick (viscous heat at the time-centred
-    velocity), the drift (plus the shift) and the rigid walls."""
+    """[particle_shift] the shift at x^n with dt^(n+1/2); the kick (gravity; viscous heat at the time-centred
+    velocity), the drift (plus the shift) and the rigid walls (their friction work into internal energy)."""
     name = "sph_integrate"
 
     def launch(self):

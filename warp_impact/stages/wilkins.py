@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import warp as wp
+
 from .base import Stage, launch
 
 
@@ -18,12 +20,13 @@ class MeshParams:
     hourglass: object  # anti-hourglass viscosity
     hourglass_stiffness: object  # hourglass stiffness / G
     subzonal: object  # sub-zonal pressure coefficient
+    gravity: object  # vec2 [scene] gravity (m/s^2), added in the node kick (0: adds exactly nothing)
 
     @classmethod
-    def from_numerics(cls, nu, scalar):
+    def from_numerics(cls, nu, scalar, gravity=(0.0, 0.0)):
         return cls(av_linear=scalar(nu.mesh_viscosity_linear), av_quadratic=scalar(nu.mesh_viscosity_quadratic),
                    hourglass=scalar(nu.hourglass), hourglass_stiffness=scalar(nu.hourglass_stiffness),
-                   subzonal=scalar(nu.subzonal_pressure))
+                   subzonal=scalar(nu.subzonal_pressure), gravity=wp.types.vector(2, scalar)(*gravity))
 
 
 class _MeshStage(Stage):
@@ -46,8 +49,8 @@ class Cells(_MeshStage):
 
 
 class Nodes(_MeshStage):
-    """[local steps] the cells' impulses; the nodes' kick, drift and walls; then the hourglass work at the
-    time-centred velocity into heat."""
+    """[local steps] the cells' impulses; the nodes' kick (gravity), drift and walls; then the hourglass work
+    at the time-centred velocity, and the walls' friction work, into the cells' heat."""
     name = "wilkins_nodes"
 
     def launch(self):
