@@ -452,7 +452,7 @@ NOT_BUILDABLE = [
     (_with(['scene.geometry="plane_strain"', 'boundary.0={type="symmetry", point=[0, 0], normal=[1, 0]}']),
      '[[boundary]] #0: key "type": expected "rigid_wall" or "fixed" ("symmetry" boundaries are not available yet), '
      'got "symmetry"'),
-    (_with(["boundary.0.friction=0.1"]), '[[boundary]] #0: key "friction": expected 0 (wall friction is not available'),
+    (_with(["scene.gravity=[0, -9.81]"]), '[scene]: key "gravity": expected [gx, 0] in axisymmetry'),
     (_with(["boundary.0.temperature=300"]), '[[boundary]] #0: key "temperature": no temperature on a rigid_wall'),
     (_with(['scene.time_stepping="local"']), '[scene]: key "time_stepping": expected "global" with SPH bodies'),
     (_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"', "physics.thermal=true"]),
@@ -475,6 +475,7 @@ def test_what_the_solver_cannot_build_is_refused_on_load(case, fragment):
 def test_buildable_neighbours_of_the_refusals_load():
     """The refusals above are specific: the nearest scenes that the solver does build load."""
     parse(*_with(["scene.geometry=\"plane_strain\"", "boundary.0.friction=0"]))
+    parse(*_with(["boundary.0.friction=0.3", "scene.gravity=[-9.81, 0]"]))  # wall friction; gravity along the axis
     parse(*_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"']))
     parse(*_with(['scene.time_stepping="local"', 'body.bar.method="wilkins"', "physics.thermal=true",
                   "material.steel_taylor.thermal.conductivity=0"]))

@@ -154,12 +154,12 @@ def test_summary_echoes_the_schema_defaults():
 
 # --------------------------------------------------------------------------- --set reaches every key
 
-CANDIDATES = [True, False, 0.5, 0.25, 2, 3, 1e-5, 2e-5, 600.0, 1e11, [1.0, 2.0], [1e-3, 2e-3], "cpu", "local",
-              "pvd", "triangle", "wilkins", "float32", "plane_strain", "x", ["velocity"]]
+CANDIDATES = [True, False, 0.5, 0.25, 2, 3, 1e-5, 2e-5, 600.0, 1e11, [1.0, 2.0], [1e-3, 2e-3], [-9.81, 0.0], "cpu",
+              "local", "pvd", "triangle", "wilkins", "float32", "plane_strain", "x", ["velocity"]]
 # keys of the default scene that no --set can give another valid value (alone): the body's only material, the
-# material's name (the body refers to it) and library entry, and the wall keys that are refused (not built yet)
+# material's name (the body refers to it) and library entry, and the wall key that is refused (not built yet)
 NO_OTHER_VALUE = {"body.bar.material", "material.steel_taylor.name", "material.steel_taylor.library",
-                  "boundary.0.friction", "boundary.0.temperature"}
+                  "boundary.0.temperature"}
 EXTRA = {"scene.time_stepping": ['body.bar.method="wilkins"']}  # local steps need a Wilkins body
 
 
@@ -214,7 +214,7 @@ def test_set_reaches_every_key_of_the_default_scene():
                 break
             else:
                 missed.append(path)
-    assert missed == [] and reached > 45  # regression bound: the default scene has 49 keys
+    assert missed == [] and reached > 45  # regression bound: the default scene has 50 keys
 
 
 def test_set_nested_paths_of_entries():

@@ -271,7 +271,8 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
         "counts": solver.counts,
         "throughput": {"particle_steps_per_s": solver.counts["particles"] * steps / wall if wall > 0 else 0.0,
                        "cell_steps_per_s": solver.counts["cells"] * steps / wall if wall > 0 else 0.0},
-        "energy_error": (e1 - e0) / e0 if e0 != 0 else 0.0,
+        # relative to the energy there was and that gravity brought (a body that starts at rest and falls)
+        "energy_error": (e1 - e0) / (e0 + abs(w_gravity)) if e0 + abs(w_gravity) != 0 else 0.0,
         "momentum_error": mom_err,
         "gravity_work": w_gravity,  # J (per unit depth in plane strain): in energy_error's balance
         "momentum_conserved": "sum(rho V v) (carried masses); effective_mass_momentum is reported per body",
