@@ -26,9 +26,9 @@ DISTANCE = V0 ** 2 / (2 * MU * A_N)
 
 def sliding_block(method, device, mu=MU, thermal=False, end_time=None, precision="float64"):
     """An elastic steel block (10 x 5 spacings) resting on the wall y = 0, gravity A_N towards it, sliding
-    along x at V0, for 1.3 times the analytic stop time."""
+    along x at V0, for 1.3 times the analytic stop time (of mu or MU, the larger)."""
     s = wi.Scene("slide", geometry="plane_strain", precision=precision, device=device, cfl=0.3,
-                 end_time=end_time or 1.3 * V0 / (mu * A_N), gravity=[0.0, -A_N])
+                 end_time=end_time or 1.3 * V0 / (max(mu, MU) * A_N), gravity=[0.0, -A_N])
     s.physics(strength=True, contact="auto", thermal=thermal)
     s.output(dir="out/test")
     thermal_props = {"thermal": {"specific_heat": 460.0, "conductivity": 0.0}} if thermal else {}
@@ -159,7 +159,7 @@ def test_friction_is_no_stage_of_its_own_and_allocates_nothing_when_off(method, 
 
     solvers = {mu: Solver(sliding_block(method, device, mu=mu).resolved(), device=device) for mu in (0.0, 0.3)}
     off, on = (solvers[mu].p if method == "sph" else solvers[mu].mesh for mu in (0.0, 0.3))
-    assert off.wall_mu is None and on.wall_mu.numpy().tolist() == [0.3]
+    assert off.wall_mu.shape[0] == 0 and on.wall_mu.numpy().tolist() == [0.3]
     if method == "wilkins":
-        assert off.corner_friction is None and on.corner_friction.shape[0] == len(on.connectivity[1])
+        assert off.corner_friction.shape[0] == 0 and on.corner_friction.shape[0] == len(on.connectivity[1])
     assert launched(solvers[0.0]) == launched(solvers[0.3])

@@ -42,7 +42,7 @@ class Particles:
     table: wp.array  # (T, Y) rows for tabulated_temperature
     wall_point: wp.array  # vec2d
     wall_normal: wp.array  # vec2d, unit, into the domain
-    wall_mu: wp.array  # float64 Coulomb coefficient per wall; None when every wall is frictionless
+    wall_mu: wp.array  # float64 Coulomb coefficient per wall; empty when every wall is frictionless
     # State:
     x: wp.array  # vec2d positions at t^n (m)
     v: wp.array  # vec2 velocities at t^(n-1/2), or t^n when synchronised (m/s)
@@ -82,13 +82,13 @@ class Particles:
 
 def wall_arrays(walls, device):
     """Points and unit normals (into the domain) of the rigid walls, as vec2d arrays (maybe empty), and their
-    friction coefficients (float64, in the same order; None when every wall is frictionless: no friction
+    friction coefficients (float64, in the same order; empty when every wall is frictionless: no friction
     code runs, kernels/clock.py rigid_walls)."""
     p = np.array([w.point for w in walls], dtype=np.float64).reshape(-1, 2)
     n = np.array([w.normal for w in walls], dtype=np.float64).reshape(-1, 2)
     mu = np.array([w.friction for w in walls], dtype=np.float64)
     return (wp.array(p, dtype=wp.vec2d, device=device), wp.array(n, dtype=wp.vec2d, device=device),
-            wp.array(mu, dtype=wp.float64, device=device) if np.any(mu > 0) else None)
+            wp.array(mu if np.any(mu > 0) else mu[:0], dtype=wp.float64, device=device))
 
 
 def build_particles(scene, K, scalar, device, use_temperature, heating, walls, strength_on, body_index,
@@ -227,7 +227,7 @@ class MeshCells:
     table: wp.array
     wall_point: wp.array
     wall_normal: wp.array
-    wall_mu: wp.array  # float64 Coulomb coefficient per wall; None when every wall is frictionless
+    wall_mu: wp.array  # float64 Coulomb coefficient per wall; empty when every wall is frictionless
     # State:
     x: wp.array  # vec2d node positions (m)
     x_ref: wp.array  # vec2d initial node positions (the hourglass stiffness' reference)
@@ -256,7 +256,7 @@ class MeshCells:
     cell_elapsed: wp.array  # the period of its last update (s)
     corner_impulse: wp.array  # vec2 (K,): a cell's impulse for its nodes, consumed by node_update
     corner_friction: wp.array = None  # (K,) J: wall friction work of a corner's node since its cell's last
-    #                                   cell_heat, which takes it; None without wall friction
+    #                                   cell_heat, which takes it; empty without wall friction
     boundary_edges: object = None  # host (E, 2) int32: free-boundary edges a -> b, counter-clockwise, all bodies
     #                                (topology.boundary_edges)
     connectivity: tuple = ()  # host int32 copies (cell_start, cell_nodes) for output
@@ -338,7 +338,7 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
         corner_x_prev=arr(x[cell_nodes], wp.vec2d) if local else zeros(wp.vec2d, 0),
         cell_dt=zeros(scalar, n_cells if local else 0), cell_elapsed=zeros(scalar, n_cells if local else 0),
         corner_impulse=zeros(KW.vec2, len(cell_nodes) if local else 0),
-        corner_friction=zeros(scalar, len(cell_nodes)) if wall_mu is not None else None,
+        corner_friction=zeros(scalar, len(cell_nodes) if wall_mu.shape[0] else 0),
         connectivity=(cell_start, cell_nodes),
         boundary_edges=topo.boundary_edges,
         topology=topo,
