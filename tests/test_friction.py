@@ -16,8 +16,9 @@ import pytest
 import warp_impact as wi
 from sph_scenes import STEEL, rect
 from test_batched import physics, same
-from warp_impact.batch import run_batch
+from warp_impact.batch import check, run_batch
 from warp_impact.runner import run_scene
+from warp_impact.scene import SceneError
 
 MU, A_N, V0 = 0.3, 1.0e4, 1.0  # stop time V0 / (MU A_N) = 0.33 ms; distance 0.167 mm
 LX, LY, SPACING = 10e-3, 5e-3, 1e-3
@@ -137,6 +138,7 @@ def test_a_body_falls_freely_under_gravity(method, device):
     assert r["gravity_work"] > 0
 
 
+@pytest.mark.cpu_only
 def test_a_batch_keeps_each_scenes_wall_friction(tmp_path):
     """Batched scenes (warp_impact/batch.py) keep their own walls' friction coefficients (stored scene after
     scene, as the walls): each case gives its one-by-one run bit for bit (CPU), the frictionless one included."""
@@ -148,6 +150,9 @@ def test_a_batch_keeps_each_scenes_wall_friction(tmp_path):
         assert same(physics(a), physics(b), "cpu")
     moved = [a["bodies"]["block"]["centre_of_mass"][0] for a in alone]
     assert moved[0] < moved[2] < moved[1]  # more friction, less sliding: the cases did differ
+    other = sliding_block("sph", "cpu").scene(gravity=[0.0, -2 * A_N]).resolved()
+    with pytest.raises(SceneError, match="differ in structure"):  # one gravity per batch (the merged scene's)
+        check([cases[0], other])
 
 
 @pytest.mark.parametrize("method", ["sph", "wilkins"])

@@ -65,7 +65,7 @@ class Scene:
     """A scene being built: the nested dict of a TOML scene file, plus ``--set`` overrides.
 
     ``Scene(name, **keys)`` starts one with a ``[scene]`` table (``name`` and the other keys of ``[scene]``:
-    geometry, end_time, precision, device, cfl, time_stepping). Each builder method adds what the file's
+    geometry, end_time, precision, device, cfl, time_stepping, gravity). Each builder method adds what the file's
     table of the same name holds, the keys by name, and returns the scene (calls chain):
 
     - :meth:`scene`, :meth:`physics`, :meth:`output`, :meth:`numerics`: set keys of that table;
