@@ -16,8 +16,8 @@ import pytest
 import warp_impact as wi
 from sph_scenes import STEEL, rect
 from test_batched import physics, same
-from warp_impact.batch import check, run_batch
-from warp_impact.runner import run_scene
+from warp_impact.batch import check
+from warp_impact.runner import run_scene, run_scenes
 from warp_impact.scene import SceneError
 
 MU, A_N, V0 = 0.3, 1.0e4, 1.0  # stop time V0 / (MU A_N) = 0.33 ms; distance 0.167 mm
@@ -141,13 +141,19 @@ def test_a_body_falls_freely_under_gravity(method, device):
 @pytest.mark.cpu_only
 def test_a_batch_keeps_each_scenes_wall_friction(tmp_path):
     """Batched scenes (warp_impact/batch.py) keep their own walls' friction coefficients (stored scene after
-    scene, as the walls): each case gives its one-by-one run bit for bit (CPU), the frictionless one included."""
+    scene, as the walls): each case gives its one-by-one run bit for bit (CPU), summary and checkpoint, the
+    frictionless one included (its own run has no coefficient array)."""
+    from test_driver import same_h5
+    from warp_impact import checkpoint
+
     mus = [0.6, 0.0, 0.3]
-    cases = [sliding_block("sph", "cpu", mu=mu, end_time=0.1e-3).resolved() for mu in mus]
+    cases = [sliding_block("sph", "cpu", mu=mu, end_time=0.1e-3).output(checkpoint_every=0.05e-3).resolved()
+             for mu in mus]
     alone = [run_scene(sc, tmp_path / f"a{k}", progress=False) for k, sc in enumerate(cases)]
-    together = run_batch(cases, [tmp_path / f"b{k}" for k in range(len(cases))])
-    for a, b in zip(alone, together):
+    together = run_scenes(cases, [tmp_path / f"b{k}" for k in range(len(cases))])
+    for k, (a, b) in enumerate(zip(alone, together)):
         assert same(physics(a), physics(b), "cpu")
+        same_h5(tmp_path / f"a{k}" / checkpoint.NAME, tmp_path / f"b{k}" / checkpoint.NAME)
     moved = [a["bodies"]["block"]["centre_of_mass"][0] for a in alone]
     assert moved[0] < moved[2] < moved[1]  # more friction, less sliding: the cases did differ
     other = sliding_block("sph", "cpu").scene(gravity=[0.0, -2 * A_N]).resolved()

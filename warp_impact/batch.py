@@ -202,13 +202,16 @@ class Layout:
 ARRAY_SPACES = {
     "particles": {"body": ("particle", "body", False), "mat_id": ("particle", "material", False),
                   "table": ("table", None, False), "wall_point": ("wall", None, False),
-                  "wall_normal": ("wall", None, False), "overflow": ("scene", None, False)},
+                  "wall_normal": ("wall", None, False), "wall_mu": ("wall", None, False),
+                  "overflow": ("scene", None, False)},
     "mesh": {"cell_start": ("cell", "corner", True), "cell_nodes": ("corner", "node", False),
              "node_start": ("node", "ncorner", True), "node_corners": ("ncorner", "corner", False),
              "cell_body": ("cell", "body", False), "node_body": ("node", "body", False),
              "mat_id": ("cell", "material", False), "table": ("table", None, False),
              "wall_point": ("wall", None, False), "wall_normal": ("wall", None, False),
-             **{k: ("corner", None, False) for k in ("corner_force", "corner_hg", "corner_x_prev", "corner_impulse")},
+             "wall_mu": ("wall", None, False),
+             **{k: ("corner", None, False) for k in ("corner_force", "corner_hg", "corner_x_prev", "corner_impulse",
+                                                     "corner_friction")},
              **{k: ("node", None, False) for k in ("x", "x_ref", "v", "impulse", "node_mass", "on_axis")}},
     "contact": {"h_a": ("cpoint", "cpoint", False), "h_a2": ("cpoint", "cpoint", False)},
 }
@@ -344,6 +347,8 @@ class SceneView:
                 key = key.removeprefix("model/")
                 space = ARRAY_SPACES[prefix].get(key, (DEFAULT_AXIS[prefix], None, False))
                 out[name] = lay.cut(a, k, *space) if a.shape[0] else a
+                if key == "wall_mu" and not np.any(out[name] > 0):  # frictionless walls: none in its own run
+                    out[name] = out[name][:0]
         return out
 
 
