@@ -214,26 +214,29 @@ def fill_from_grouped_hashgrid(
 
 
 class CellList:
-    """Hashed cell list rebuilt every step; fills nbr / count of a particle set."""
+    """Hashed cell list rebuilt every step; fills nbr / count of a particle set. n_points (default n): the
+    candidates, the n particles and after them points that are neighbours but have no list of their own (the
+    mirror particles of a symmetry line, warp_impact/stages/symmetry.py)."""
 
-    def __init__(self, n: int, cell_size: float, device):
+    def __init__(self, n: int, cell_size: float, device, n_points: int | None = None):
         self.n = n
+        self.n_points = m = n_points or n
         self.inv_cell = 1.0 / cell_size
-        size = 1 << max(4, (2 * n - 1).bit_length())  # table of >= 2n buckets
+        size = 1 << max(4, (2 * m - 1).bit_length())  # table of >= 2m buckets
         self.mask = size - 1
-        self.keys = wp.zeros(2 * n, dtype=int, device=device)  # radix sort needs 2n
-        self.order = wp.zeros(2 * n, dtype=int, device=device)
+        self.keys = wp.zeros(2 * m, dtype=int, device=device)  # radix sort needs 2m
+        self.order = wp.zeros(2 * m, dtype=int, device=device)
         self.start = wp.zeros(size, dtype=int, device=device)
         self.end = wp.zeros(size, dtype=int, device=device)
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
-        n = self.n
-        wp.launch(cell_keys, n, inputs=[x, wp.float64(self.inv_cell), self.mask, self.keys, self.order], device=dev)
-        wp.utils.radix_sort_pairs(self.keys, self.order, n)
+        n, m = self.n, self.n_points
+        wp.launch(cell_keys, m, inputs=[x, wp.float64(self.inv_cell), self.mask, self.keys, self.order], device=dev)
+        wp.utils.radix_sort_pairs(self.keys, self.order, m)
         self.start.zero_()
         self.end.zero_()
-        wp.launch(cell_ranges, n, inputs=[self.keys, n, self.start, self.end], device=dev)
+        wp.launch(cell_ranges, m, inputs=[self.keys, m, self.start, self.end], device=dev)
         wp.launch(
             fill_from_cells,
             n,
@@ -249,18 +252,20 @@ def auto_dims(n: int) -> int:
 
 
 class HashGridList:
-    """Neighbour lists from a wp.HashGrid rebuilt every step (the solver's choice, see above)."""
+    """Neighbour lists from a wp.HashGrid rebuilt every step (the solver's choice, see above). n_points: as
+    CellList's (the grid holds them all, lists are filled for the first n)."""
 
-    def __init__(self, n: int, cell_size: float, device, dims: int | None = None):
-        dims = dims or auto_dims(n)
+    def __init__(self, n: int, cell_size: float, device, dims: int | None = None, n_points: int | None = None):
         self.n = n
+        self.n_points = n_points or n
+        dims = dims or auto_dims(self.n_points)
         self.cell = cell_size * (1.0 + 1e-6)  # float32 bucketing: never miss a float64 neighbour at the edge
         self.grid = wp.HashGrid(dims, dims, 1, device=device)
-        self.x3 = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.x3 = wp.zeros(self.n_points, dtype=wp.vec3, device=device)
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
-        wp.launch(to_vec3f, self.n, inputs=[x, self.x3], device=dev)
+        wp.launch(to_vec3f, self.n_points, inputs=[x, self.x3], device=dev)
         self.grid.build(self.x3, self.cell)
         wp.launch(
             fill_from_hashgrid,

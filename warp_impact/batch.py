@@ -81,6 +81,8 @@ def unbatchable(scene, device: str | None = None) -> str | None:
         return "mixture materials are not batched (their EOS statistics are per run)"
     if f.local:
         return "local time steps are not batched"
+    if f.symmetry:
+        return "symmetry lines are not batched (their mirror particles are per run)"
     if scene.output.every > 0:
         return "frames (output.every > 0) are not written in batches"
     if scene.output.checkpoint_every > 0:

@@ -29,6 +29,7 @@ class Features:
     mixture: bool = False  # a body's material is a mixture: kernels with the mixture rules
     art_stress: bool = False  # SPH artificial stress ([numerics] artificial_stress > 0 and an SPH body)
     shift: bool = False  # SPH particle shift ([numerics] particle_shift > 0 and an SPH body)
+    symmetry: tuple = ()  # symmetry lines (Boundary entries; at most one): mirror particles, sliding nodes
 
 
 def features(scene) -> Features:
@@ -53,4 +54,5 @@ def features(scene) -> Features:
         mixture=any(scene.material(m).mixture is not None for m in used),
         art_stress=scene.numerics.artificial_stress > 0 and any(b.method == "sph" for b in scene.bodies),
         shift=scene.numerics.particle_shift > 0 and any(b.method == "sph" for b in scene.bodies),
+        symmetry=tuple(b for b in scene.boundaries if b.type == "symmetry"),
     )

@@ -22,6 +22,7 @@ from . import checkpoint
 from .kernels import sph as ks
 from .output import FrameWriter, HistoryWriter, write_summary
 from .solver import SimulationFault, Solver
+from .stages.symmetry import symmetry_normals
 
 RESULT_FILES = ("summary.json", "history.csv", "frames.vtkhdf", "frames.pvd", checkpoint.NAME)
 HISTORY_COLUMNS = ["time", "dt", "steps", "kinetic", "internal", "plastic_work", "heat", "total",
@@ -237,7 +238,10 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
     p1 = tot[:, [ks.TOT_PX, ks.TOT_PY]].sum(axis=0)
     j = (tot[:, [ks.TOT_JX, ks.TOT_JY]] - tot0[:, [ks.TOT_JX, ks.TOT_JY]]).sum(axis=0)
     scale = max(np.abs(tot0[:, [ks.TOT_PX, ks.TOT_PY]]).sum(), 1e-300)
-    mom_err = float(np.linalg.norm((p1 - p0 - j)[axes]) / scale)
+    imbalance = p1 - p0 - j
+    for n in symmetry_normals(scene):  # a symmetry line takes momentum along its normal: only the rest is kept
+        imbalance = imbalance - n * (imbalance @ n)
+    mom_err = float(np.linalg.norm(imbalance[axes]) / scale)
     steps = solver.steps()
     bodies = {}
     t_temp = {b.name: b.temperature for b in scene.bodies}
@@ -267,7 +271,9 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
                        "cell_steps_per_s": solver.counts["cells"] * steps / wall if wall > 0 else 0.0},
         "energy_error": (e1 - e0) / e0 if e0 != 0 else 0.0,
         "momentum_error": mom_err,
-        "momentum_conserved": "sum(rho V v) (carried masses); effective_mass_momentum is reported per body",
+        "momentum_conserved": "sum(rho V v) (carried masses); effective_mass_momentum is reported per body"
+                              + ("; along the symmetry line only (it takes the normal impulse)"
+                                 if symmetry_normals(scene) else ""),
         "singular_moment_fallbacks": solver.singular_fallbacks(),
         "mixture_eos": solver.mixture_stats(),  # element solves over the limit; 0s without mixtures
         "numerics": {"cfl": scene.scene.cfl, "kernel": "wendland_c2", "smoothing_length": nu.smoothing_length,

@@ -595,9 +595,11 @@ _BOUNDARY = _variant({
               _build_fixed, "elements of a body held at a temperature (needs [physics] thermal = true and a "
                             "material with thermal.conductivity > 0)"),
     "symmetry": ({"point": _F(_vec2(), doc="a point of the mirror line"),
-                  "normal": _F(_unit_normal(), doc="the mirror line's normal (normalised on load)")},
-                 lambda d: Boundary(**d), "a mirror line: not available yet, refused (plane_strain only; the "
-                                          "axis of axisymmetry is one already)"),
+                  "normal": _F(_unit_normal(), doc="the mirror line's normal, towards the bodies (normalised on "
+                                                   "load)")},
+                 lambda d: Boundary(**d), "a mirror line: the bodies are the half, on its normal's side, of a "
+                                          "mirror-symmetric scene (plane_strain only; the axis of axisymmetry is "
+                                          "one already; one per scene; docs/methods.md: symmetry line)"),
 }, common={"name": _F(_text(), "", doc="optional, for --set boundary.NAME.key=...")})
 
 _INITIAL = {"name": _F(_text(), "", doc="optional, for --set initial.NAME.key=..."),
@@ -1188,6 +1190,48 @@ def _check_axisymmetric(shape: Shape) -> None:
         raise _Bad(f"all y >= 0 {why}", [list(p) for p in shape.vertices], path=("shape", "vertices"))
 
 
+def _signed_distances(shape: Shape, point, normal) -> list[float]:
+    """The signed distances to a line (point, unit normal) of what bounds a shape's side: corners, vertices,
+    the disk's nearest and farthest points, a mesh file's nodes."""
+    def g(q):
+        return (q[0] - point[0]) * normal[0] + (q[1] - point[1]) * normal[1]
+    if shape.type == "rectangle":
+        (x, y), (w, h) = shape.origin, shape.size
+        return [g((x, y)), g((x + w, y)), g((x, y + h)), g((x + w, y + h))]
+    if shape.type == "disk":
+        return [g(shape.center) - shape.radius, g(shape.center) + shape.radius]
+    if shape.type == "polygon":
+        return [g(q) for q in shape.vertices]
+    import meshio  # a mesh file: its nodes (read here only for a symmetry line)
+
+    return [g(q) for q in meshio.read(shape.file).points[:, :2]]
+
+
+def _check_symmetry(b: Boundary, boundaries, bodies: Mapping[str, Body], physics, conduction: bool) -> None:
+    """A symmetry line (stages/symmetry.py): one per scene, every body on the side its normal points to (a
+    half model), and only with the effects its mirror particles take part in."""
+    if any(o.type == "symmetry" for o in boundaries):
+        raise _Bad("one symmetry line per scene (the corner of two mirror lines is not available yet)",
+                   kind="text", path=("type",))
+    for body in bodies.values():
+        d = _signed_distances(body.shape, b.point, b.normal)
+        tol = 1e-9 * max(body.spacing, max(d) - min(d))  # round-off of a boundary on the line
+        if min(d) < -tol:
+            where = ("cuts through it (parts on both sides)" if max(d) > tol else "has it on the other side")
+            raise _Bad(f'a line with every body on the side its normal points to: it {where} of body '
+                       f'"{body.name}"; a half model lies on one side, its cut edge on the line', kind="text",
+                       path=("normal",))
+    if physics.contact != "off" and len(bodies) > 1:
+        raise _Bad('one body, or [physics] contact = "off" (contact with a symmetry line is not available yet: '
+                   "its mirror particles and sliding nodes do not enter the contact passes)", kind="text",
+                   path=("type",))
+    sph = [n for n, body in bodies.items() if body.method == "sph"]
+    if conduction and sph:
+        raise _Bad(f'no heat conduction with SPH bodies (body "{sph[0]}"): the mirror particles do not enter the '
+                   "conduction sums yet (a Wilkins body conducts: its cut edge on the line is adiabatic, as the "
+                   "symmetry asks)", kind="text", path=("type",))
+
+
 # strength models whose flow stress depends on temperature (validation and physics.features read it)
 TEMPERATURE_DEPENDENT = frozenset({"johnson_cook", "tabulated_temperature"})
 
@@ -1375,8 +1419,7 @@ def parse_scene_dict(data: Mapping, source: str = "<dict>", overrides: Sequence[
                 raise _Bad('"symmetry" needs plane_strain geometry (in axisymmetry the axis y = 0 is '
                            "the symmetry line already)", kind="text", path=("type",))
             if b.type == "symmetry":
-                raise _Bad('"rigid_wall" or "fixed" ("symmetry" boundaries are not available yet)', b.type,
-                           path=("type",))
+                _check_symmetry(b, boundaries, bodies, physics, conduction)
             if b.type == "fixed" and b.velocity is not None:
                 raise _Bad('no velocity on a "fixed" boundary: held velocities are not available yet (only '
                            "temperature)", kind="text", path=("velocity",))

@@ -104,6 +104,7 @@ class Solver:
             self.clocks = stages.clock.Clocks(clock=self.clock, counters=self.counters)
             self.totals = wp.zeros((len(self.body_names), ks.N_TOTALS), dtype=wp.float64, device=self.device)
             self.body_t0 = wp.array(np.array([b.temperature for b in scene.bodies]), dtype=wp.float64)
+            self.mirror = None  # the symmetry line's mirror particles (stages/symmetry.py: Mirror sets it)
             self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
         self.cells = self.stage("sph_neighbours").cells if f.sph else None
         self.use_graph = use_graph
@@ -145,7 +146,8 @@ class Solver:
     # -- the step ---------------------------------------------------------
     def _launch_step(self):
         for stage in self.stages:
-            stage.launch()
+            if stage.inside is None:  # hooks are launched by their host stage
+                stage.launch()
 
     def prime(self):
         """One step of dt = 0 at the start: B, sound speeds and effective masses of t = 0."""

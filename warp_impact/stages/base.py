@@ -45,12 +45,15 @@ def launch(kernel, dim, *sources, device, **named) -> None:
 class Stage:
     """One effect of the step. Subclasses set ``name``, implement ``needed`` and ``launch`` (and extend
     ``__init__`` for what they allocate); ``summary`` returns what the stage adds to summary.json (nothing by
-    default)."""
+    default). A stage whose ``inside`` names another is a hook: that stage launches it (``hooks``) at the point
+    it documents, within its own launches."""
 
     name = "stage"
+    inside = None  # a hook: the name of the stage that launches it at its hook point (not the step itself)
 
     def __init__(self, solver):
         self.s = solver  # the run's solver: its device, arrays (p, mesh), clocks and parameters
+        self.hooks = []  # the hook stages this stage launches (build_step fills it)
 
     @staticmethod
     def needed(solver) -> bool:

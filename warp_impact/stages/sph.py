@@ -34,14 +34,22 @@ class SphParams:
                    coef=scalar(nu.particle_shift))
 
 
+def pair_arrays(s) -> dict:
+    """The hook of the pair kernels: the arrays they read at a neighbour j, by name. With a symmetry line the
+    particle arrays extended by the mirror particles' slots (stages/symmetry.py: Mirror); else {} (the
+    particle set's own arrays)."""
+    return s.mirror.arrays if s.mirror is not None else {}
+
+
 class _SphStage(Stage):
     @staticmethod
     def needed(s) -> bool:
         return s.features.sph
 
-    def _launch(self, kernel, **named):
+    def _launch(self, kernel, dim=None, **named):
         s = self.s
-        launch(kernel, s.p.n, s.p, s.sph_params, s.clocks, device=s.device, **named)
+        launch(kernel, s.p.n if dim is None else dim, s.p, s.sph_params, s.clocks, device=s.device,
+               **{**pair_arrays(s), **named})
 
 
 class Neighbours(_SphStage):
@@ -62,13 +70,19 @@ class Neighbours(_SphStage):
             # HashGrid's device descriptor from ONE static host copy, which a CUDA graph re-reads at each replay:
             # two HashGrids in one graph swap descriptors on the GPU (wrong neighbours, illegal memory accesses;
             # measured on an H200). Only one HashGrid per step.
-            self.cells = kn.CellList(p.n, float(radius.max()), d)
+            self.cells = kn.CellList(p.n, float(radius.max()), d, n_points=self.n_points)
         else:
-            self.cells = kn.HashGridList(p.n, float(radius.max()), d)
+            self.cells = kn.HashGridList(p.n, float(radius.max()), d, n_points=self.n_points)
+
+    @property
+    def n_points(self) -> int:
+        """The neighbour candidates: the particles, and the mirror particles of a symmetry line after them."""
+        return self.s.mirror.n_points if self.s.mirror is not None else self.s.p.n
 
     def launch(self):
         p = self.s.p
-        self.cells.build(p.x, p.body, p.radius, p.nbr, p.count, p.overflow)
+        a = pair_arrays(self.s)
+        self.cells.build(a.get("x", p.x), a.get("body", p.body), p.radius, p.nbr, p.count, p.overflow)
 
 
 class StrainStress(_SphStage):
@@ -85,8 +99,8 @@ class Forces(_SphStage):
 
     def launch(self):
         K = self.s.K
-        if self.s.features.art_stress:
-            self._launch(K.tensile_stress)
+        if self.s.features.art_stress:  # the mirror particles' R too (their stress is a mirror's)
+            self._launch(K.tensile_stress, None if self.s.mirror is None else self.s.mirror.n_points)
         self._launch(K.forces)
 
 
@@ -104,7 +118,7 @@ class EffectiveMasses(_SphStage):
 
 def effective_masses(s) -> None:
     """Effective masses (eq. 1.30) and Shepard sums of every particle at the current state."""
-    launch(s.K.effective_mass, s.p.n, s.p, device=s.device)
+    launch(s.K.effective_mass, s.p.n, s.p, device=s.device, **pair_arrays(s))
 
 
 class Integrate(_SphStage):
@@ -115,7 +129,8 @@ class Integrate(_SphStage):
     def launch(self):
         p, K = self.s.p, self.s.K
         if self.s.features.shift:
-            self._launch(K.shift_positions, vol=p.vol_next)  # the shift reads the volumes of level n
+            # the shift reads the volumes of level n
+            self._launch(K.shift_positions, vol=pair_arrays(self.s).get("vol_next", p.vol_next))
         self._launch(K.integrate)
 
 

@@ -46,8 +46,8 @@ class Cells(_MeshStage):
 
 
 class Nodes(_MeshStage):
-    """[local steps] the cells' impulses; the nodes' kick, drift and walls; then the hourglass work at the
-    time-centred velocity into heat."""
+    """[local steps] the cells' impulses; the nodes' kick, drift and walls; [hooks: stages/symmetry.py Slide]
+    then the hourglass work at the time-centred velocity into heat."""
     name = "wilkins_nodes"
 
     def launch(self):
@@ -55,6 +55,8 @@ class Nodes(_MeshStage):
         if self.s.features.local:
             self._launch(KW.cell_impulse, m.n_cells)
         self._launch(KW.node_update, m.n_nodes)
+        for hook in self.hooks:  # (symmetry line: the nodes on it slide) the heat sees the final velocities
+            hook.launch()
         self._launch(KW.cell_heat, m.n_cells)
 
 

@@ -1,0 +1,165 @@
+"""The symmetry line ([[boundary]] type = "symmetry", plane strain): mirror particles for SPH, sliding nodes
+for Wilkins (warp_impact/stages/symmetry.py; docs/methods.md: symmetry line).
+
+A half model on the line stands for the mirror-symmetric full model. With R = I - 2 n n^T the reflection
+across the line (point p, unit normal n towards the bodies):
+- SPH: every particle i has a mirror (ghost) in slot n_real + i of the particle arrays: x' = p + R (x - p),
+  v' = R v, deviator S' = R S R^T, correction matrix B' = Q B Q^T with Q = diag(1, R) (the moment matrix of
+  the mirrored neighbourhood is Q T Q^T, p_j = (1, (x_j - x_i) / h)), and the scalars (volume, pressure,
+  sound speed, viscosity switch; mass and h set once) copied. The ghosts are neighbour candidates, never
+  updated themselves, so every pair sum sees the full model's mirrored neighbours. For a line along an axis
+  the reflections are exact in floating point (products with 0 and +-1).
+- Wilkins: a node on the line slides (its normal velocity, and so its normal acceleration, is removed).
+- Both: an element that would pass the line is put on it and its normal approach velocity removed.
+"""
+
+import functools
+
+import warp as wp
+
+from .clock import DT_NEXT
+
+
+@functools.cache
+def build_symmetry(scalar):
+    """The mirror kernels for one precision."""
+    tag = "f64" if scalar == wp.float64 else "f32"
+    module = f"warp_impact_symmetry_{tag}"
+    wp.set_module_options({"enable_backward": False}, module=module)
+    vec2 = wp.types.vector(2, scalar)
+    vec3 = wp.types.vector(3, scalar)
+    mat33 = wp.types.matrix((3, 3), scalar)
+
+    def func(f):
+        return wp.func(f, module=module)
+
+    def kernel(f):
+        return wp.kernel(f, module=module)
+
+    @func
+    def reflect_point(x: wp.vec2d, point: wp.vec2d, normal: wp.vec2d) -> wp.vec2d:
+        return x - normal * (wp.float64(2.0) * wp.dot(x - point, normal))
+
+    @func
+    def reflect_vector(a: vec2, normal: wp.vec2d) -> vec2:
+        nv = vec2(scalar(normal[0]), scalar(normal[1]))
+        return a - nv * (scalar(2.0) * wp.dot(a, nv))
+
+    @func
+    def reflection(normal: wp.vec2d) -> vec3:
+        """(R00, R11, R01) of R = I - 2 n n^T."""
+        nx = scalar(normal[0])
+        ny = scalar(normal[1])
+        return vec3(scalar(1.0) - scalar(2.0) * nx * nx, scalar(1.0) - scalar(2.0) * ny * ny,
+                    scalar(-2.0) * nx * ny)
+
+    @func
+    def reflect_tensor(s: vec3, normal: wp.vec2d) -> vec3:
+        """R S R^T of a symmetric in-plane tensor stored (Sxx, Syy, Sxy)."""
+        r = reflection(normal)
+        a = r[0]
+        d = r[1]
+        b = r[2]
+        sxx = a * a * s[0] + scalar(2.0) * a * b * s[2] + b * b * s[1]
+        syy = b * b * s[0] + scalar(2.0) * b * d * s[2] + d * d * s[1]
+        sxy = a * b * s[0] + (a * d + b * b) * s[2] + b * d * s[1]
+        return vec3(sxx, syy, sxy)
+
+    @func
+    def reflect_bmat(bm: mat33, normal: wp.vec2d) -> mat33:
+        r = reflection(normal)
+        q = mat33(scalar(1.0), scalar(0.0), scalar(0.0),
+                  scalar(0.0), r[0], r[2],
+                  scalar(0.0), r[2], r[1])
+        return q * bm * q  # Q^T = Q
+
+    @kernel
+    def mirror_state(
+        # Model:
+        n_real: int,
+        sym_point: wp.vec2d,
+        sym_normal: wp.vec2d,
+        # Data in/out (real slots in, ghost slots out):
+        x: wp.array(dtype=wp.vec2d),
+        v: wp.array(dtype=vec2),
+        vol: wp.array(dtype=scalar),
+    ):
+        """Ghost n_real + i = the mirror of particle i at the start of the step (neighbours, strain rate)."""
+        i = wp.tid()
+        g = n_real + i
+        x[g] = reflect_point(x[i], sym_point, sym_normal)
+        v[g] = reflect_vector(v[i], sym_normal)
+        vol[g] = vol[i]
+
+    @kernel
+    def mirror_stress(
+        # Model:
+        n_real: int,
+        sym_normal: wp.vec2d,
+        # Data in/out (real slots in, ghost slots out):
+        dev: wp.array(dtype=vec3),
+        pres: wp.array(dtype=scalar),
+        bmat: wp.array(dtype=mat33),
+        sound: wp.array(dtype=scalar),
+        av_switch: wp.array(dtype=scalar),
+        vol_next: wp.array(dtype=scalar),
+    ):
+        """The ghosts' stress, B, sound speed, viscosity switch and volume of level n (forces, shift)."""
+        i = wp.tid()
+        g = n_real + i
+        dev[g] = reflect_tensor(dev[i], sym_normal)
+        pres[g] = pres[i]
+        bmat[g] = reflect_bmat(bmat[i], sym_normal)
+        sound[g] = sound[i]
+        av_switch[g] = av_switch[i]
+        vol_next[g] = vol_next[i]
+
+    @kernel
+    def keep_particles(
+        # Model:
+        sym_point: wp.vec2d,
+        sym_normal: wp.vec2d,
+        # Data in/out:
+        x: wp.array(dtype=wp.vec2d),
+        v: wp.array(dtype=vec2),
+    ):
+        """After the drift: a particle past the line is put on it and its normal approach velocity removed
+        (not a force: the mirror particles give the line's pressure; this only catches a crossing)."""
+        i = wp.tid()
+        gap = wp.dot(x[i] - sym_point, sym_normal)
+        if gap < wp.float64(0.0):
+            x[i] = x[i] - sym_normal * gap
+            nv = vec2(scalar(sym_normal[0]), scalar(sym_normal[1]))
+            vn = wp.dot(v[i], nv)
+            if vn < scalar(0.0):
+                v[i] = v[i] - nv * vn
+
+    @kernel
+    def slide_nodes(
+        # Model:
+        sym_point: wp.vec2d,
+        sym_normal: wp.vec2d,
+        on_line_tol: wp.float64,
+        clock: wp.array(dtype=wp.float64),
+        # Data in/out:
+        x: wp.array(dtype=wp.vec2d),
+        v: wp.array(dtype=vec2),
+    ):
+        """After the node kick and drift (before the hourglass heat): a node that was on the line at the
+        start of the drift (x - v dt within on_line_tol of it), or that the drift took past it, is put on
+        the line and its normal velocity removed: it slides, tangentially free. (The position before the
+        drift is recomputed, so no per-node state is kept: a node that reached the line slides from then on,
+        also after a restart.)"""
+        k = wp.tid()
+        xk = x[k]
+        vk = v[k]
+        gap = wp.dot(xk - sym_point, sym_normal)
+        start = gap - wp.dot(wp.vec2d(wp.float64(vk[0]), wp.float64(vk[1])), sym_normal) * clock[DT_NEXT]
+        if start <= on_line_tol or gap < wp.float64(0.0):
+            x[k] = xk - sym_normal * gap
+            nv = vec2(scalar(sym_normal[0]), scalar(sym_normal[1]))
+            v[k] = vk - nv * wp.dot(vk, nv)
+
+    return type("SymmetryKernels", (), dict(module=module, mirror_state=mirror_state, mirror_stress=mirror_stress,
+                                            keep_particles=keep_particles, slide_nodes=slide_nodes,
+                                            reflect_tensor=reflect_tensor))
