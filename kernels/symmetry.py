@@ -10,7 +10,8 @@ across the line (point p, unit normal n towards the bodies):
   updated themselves, so every pair sum sees the full model's mirrored neighbours. For a line along an axis
   the reflections are exact in floating point (products with 0 and +-1).
 - Wilkins: a node on the line slides (its normal velocity, and so its normal acceleration, is removed).
-- Both: an element that would pass the line is put on it and its normal approach velocity removed.
+- A particle that would pass the line is reflected back (it and its mirror swap sides); a node that
+  would pass it is put on it and slides from then on.
 """
 
 import functools
@@ -123,16 +124,18 @@ def build_symmetry(scalar):
         x: wp.array(dtype=wp.vec2d),
         v: wp.array(dtype=vec2),
     ):
-        """After the drift: a particle past the line is put on it and its normal approach velocity removed
-        (not a force: the mirror particles give the line's pressure; this only catches a crossing)."""
+        """After the drift: a particle past the line is reflected back across it, position and velocity (as
+        the axis reflects particles in axisymmetry). In the full model a particle that crosses the line meets
+        its mirror, which crosses the other way: the two swap sides, so the half model's particle is the
+        mirror's (exact; putting it on the line with its normal velocity removed, as a rigid wall does, kept
+        it there while the full model's pair moved on: 1.5e-7 of the final length of a plane-strain Taylor
+        bar, tests/test_symmetry.py). The line is not a wall in the force sense: the mirror particles give
+        its pressure; this only catches a crossing."""
         i = wp.tid()
         gap = wp.dot(x[i] - sym_point, sym_normal)
         if gap < wp.float64(0.0):
-            x[i] = x[i] - sym_normal * gap
-            nv = vec2(scalar(sym_normal[0]), scalar(sym_normal[1]))
-            vn = wp.dot(v[i], nv)
-            if vn < scalar(0.0):
-                v[i] = v[i] - nv * vn
+            x[i] = reflect_point(x[i], sym_point, sym_normal)
+            v[i] = reflect_vector(v[i], sym_normal)
 
     @kernel
     def slide_nodes(

@@ -10,7 +10,8 @@ stages launch the pair kernels with the extended arrays (stages/sph.py: ``pair_a
 holds the ghosts as candidates (kernels/neighbors.py: n_points). Ghosts are refreshed before each pair pass:
 x, v, vol at the start of the step (``Mirror``), the stress, B, sound speed, switch and level-n volume after
 the strain pass (``MirrorStress``); their artificial stress is computed with the real particles' (it is a
-function of the stress, so it mirrors). ``KeepParticles`` puts a particle that crossed the line back on it.
+function of the stress, so it mirrors). ``KeepParticles`` reflects a particle that crossed the line back
+(it and its mirror swap sides).
 
 Wilkins: ``Slide``, a hook of the node stage (between the node update and the hourglass heat, which must see
 the slid velocities): nodes on the line slide.
@@ -97,7 +98,7 @@ class MirrorStress(_SphLine):
 
 
 class KeepParticles(_SphLine):
-    """After the drift: a particle past the line is put back on it (its normal approach velocity removed)."""
+    """After the drift: a particle past the line is reflected back across it (it swaps with its mirror)."""
     name = "sph_keep_particles"
 
     def launch(self):
