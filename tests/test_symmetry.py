@@ -19,10 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PLASTIC = {"type": "perfectly_plastic", "yield_stress": 1.2e9}
 
 
-def bar(half, method="sph", nx=16, ny=8, spacing=0.25e-3, v=-200.0, end_time=2e-6, **numerics):
+def bar(half, method="sph", nx=16, ny=8, spacing=0.25e-3, v=-200.0, end_time=2e-6, precision="float64",
+        **numerics):
     """A plane-strain steel bar of nx x ny particles (or cells) on a rigid wall x = 0, its axis on y = 0; half:
     its upper half y >= 0 on a symmetry line y = 0. numerics: [numerics] keys (the optional pair terms)."""
-    s = wi.Scene("bar", geometry="plane_strain", end_time=end_time, precision="float64", device="cpu", cfl=0.3)
+    s = wi.Scene("bar", geometry="plane_strain", end_time=end_time, precision=precision, device="cpu", cfl=0.3)
     s.physics(strength=True, contact="auto", thermal=bool(numerics.pop("thermal", False)))
     s.output(dir="out/test", every=0.0)
     if numerics:
@@ -38,12 +39,12 @@ def bar(half, method="sph", nx=16, ny=8, spacing=0.25e-3, v=-200.0, end_time=2e-
     return s
 
 
-def run_pair(method, t_end, **kw):
+def run_pair(method, t_end, device="cpu", **kw):
     """The full bar and its half, advanced to t_end: {half: (positions, velocities, deviators)}, the half's
     elements first matched to the full model's at t = 0 (the nearest initial position)."""
     out = {}
     for half in (False, True):
-        s = Solver(bar(half, method, end_time=t_end, **kw).resolved(), device="cpu", use_graph=False)
+        s = Solver(bar(half, method, end_time=t_end, **kw).resolved(), device=device)
         e = s.p if method == "sph" else s.mesh
         x0 = e.x.numpy().copy()  # (a CPU array's numpy() is a view of it)
         s.prime()
@@ -57,15 +58,16 @@ def run_pair(method, t_end, **kw):
 
 @pytest.mark.parametrize("terms", [{}, {"artificial_stress": 0.3, "particle_shift": 0.05, "thermal": True}],
                          ids=["plain", "art_stress+shift+heating"])
-def test_sph_half_on_a_mirror_line_is_the_full_bar(terms):
+def test_sph_half_on_a_mirror_line_is_the_full_bar(terms, device):
     """A full plane-strain bar (8 x 16 particles) at 200 m/s on a rigid wall, mirror-symmetric about its axis
     y = 0, and its upper half on a symmetry line y = 0, after 2 us (about 160 steps, plastic at the wall): the
     half's positions, velocities and deviators are the full model's upper half to round-off. Bound: the two
     runs sum the same pair terms in another order (about 30 neighbours, relative round-off 1e-16 each), a
     difference that the steps carry on; 1e-11 of the scales (bar length, impact speed, yield stress) is a
-    round-off bound with room (measured: 6e-16, 4e-14 and 2e-14). The optional pair terms (artificial stress,
-    particle shift) and heating take the mirror particles in too."""
-    out, match = run_pair("sph", 2e-6, **terms)
+    round-off bound with room (measured on the 2-core CPU: 5e-16, 2e-14 and 6e-14; with the optional terms
+    7e-16, 2e-14, 8e-14). The optional pair terms (artificial stress, particle shift) and heating take the
+    mirror particles in too."""
+    out, match = run_pair("sph", 2e-6, device, **terms)
     (_, xf, vf, sf, full), (_, xh, vh, sh, half) = out[False], out[True]
     assert half.steps() == full.steps() > 100
     assert np.abs(xf[match] - xh).max() < 1e-11 * 4e-3
@@ -76,12 +78,12 @@ def test_sph_half_on_a_mirror_line_is_the_full_bar(terms):
     assert xh[:, 1].min() > 0.0
 
 
-def test_wilkins_half_on_a_mirror_line_is_the_full_bar():
+def test_wilkins_half_on_a_mirror_line_is_the_full_bar(device):
     """The same bar as a quad mesh (16 x 8 cells, mirror-symmetric about y = 0) and its half with the nodes of
     y = 0 sliding on the line: nodes and cells of the half are the full model's upper half to round-off
-    (the on-line nodes carry half the full model's mass and force; measured 8e-16, 2e-13, 1e-14 of the
-    scales; the bound as in the SPH test)."""
-    out, match = run_pair("wilkins", 2e-6)
+    (the on-line nodes carry half the full model's mass and force; measured 8e-16, 1e-13, 5e-13 of the
+    scales, pressure 7e-13; the bound as in the SPH test)."""
+    out, match = run_pair("wilkins", 2e-6, device)
     (_, xf, vf, _, full), (_, xh, vh, sh, half) = out[False], out[True]
     assert half.steps() == full.steps() > 100
     assert np.abs(xf[match] - xh).max() < 1e-11 * 4e-3
@@ -94,6 +96,17 @@ def test_wilkins_half_on_a_mirror_line_is_the_full_bar():
     assert np.abs(cf[cm] - ch).max() < 1e-15
     assert np.abs(full.mesh.dev.numpy()[cm] - sh).max() < 1e-11 * 1.2e9
     assert np.abs(full.mesh.pres.numpy()[cm] - half.mesh.pres.numpy()).max() < 1e-11 * 1.2e9
+
+
+@pytest.mark.parametrize("method", ["sph", "wilkins"])
+def test_in_float32_the_half_is_the_full_bar_to_its_round_off(method, device):
+    """The bars of the tests above in float32: the half is the full model's upper half to float32 round-off
+    (6e-8, carried over about 160-240 steps: measured 2e-7 / 1e-8 of the length, 7e-6 / 1e-5 of the impact
+    speed, SPH / Wilkins; bound 1e-4, a round-off bound with room)."""
+    out, match = run_pair(method, 2e-6, device, precision="float32")
+    (_, xf, vf, _, _), (_, xh, vh, _, _) = out[False], out[True]
+    assert np.abs(xf[match] - xh).max() < 1e-4 * 4e-3
+    assert np.abs(vf[match] - vh).max() < 1e-4 * 200.0
 
 
 def cell_means(m):
@@ -120,14 +133,17 @@ def taylor(half, method, spacing, end_time):
     ("sph", 0.635e-3, 60e-6), ("wilkins", 0.635e-3, 60e-6),
     pytest.param("sph", 0.3175e-3, 80e-6, marks=pytest.mark.slow),
     pytest.param("wilkins", 0.3175e-3, 80e-6, marks=pytest.mark.slow)])
-def test_a_half_taylor_bar_has_the_full_bars_final_length(tmp_path, method, spacing, end_time):
+def test_a_half_taylor_bar_has_the_full_bars_final_length(tmp_path, device, method, spacing, end_time):
     """The issue's criterion: the plane-strain Taylor bar (252 m/s on a rigid wall) as a half model on its
     axis has the full bar's final length within 0.5 %. The momentum balance of the half model is kept along
     the line (the line takes the normal impulse: summary.json's momentum_error leaves that axis out), to the
-    round-off of the full model's balance."""
+    round-off of the full model's balance. Measured (2-core CPU): relative length difference 4.8e-8 (SPH,
+    6 particles across the half; a particle pair meets on the axis of the full bar at 30 us, where the half's
+    particle is reflected) and 1.7e-16 (Wilkins); at the scenario's 12 across (slow): 5.7e-14 and 1.2e-15,
+    momentum_error of the halves 1e-15 to 3e-15."""
     runs = {}
     for half in (False, True):
-        runs[half] = run_scene(taylor(half, method, spacing, end_time), tmp_path / str(half), device="cpu",
+        runs[half] = run_scene(taylor(half, method, spacing, end_time), tmp_path / str(half), device=device,
                                progress=False)
     lf, lh = (runs[h]["bodies"]["bar"]["length"] for h in (False, True))
     assert lf < 0.95 * 23.47e-3  # it has shortened
@@ -135,29 +151,34 @@ def test_a_half_taylor_bar_has_the_full_bars_final_length(tmp_path, method, spac
     print(f"{method} {spacing}: final length full {lf:.6e} m, half {lh:.6e} m, rel {abs(lh - lf) / lf:.2e}; "
           f"momentum_error full {runs[False]['momentum_error']:.2e}, half {runs[True]['momentum_error']:.2e}")
     assert runs[True]["momentum_error"] < 1e-9
+    # which is not the normal balance: the line took a normal impulse (the half's momentum across it at the
+    # end, measured 6e-3 / 8e-4 of the initial momentum, SPH / Wilkins, coarse bars), far above that bound
+    b = runs[True]["bodies"]["bar"]
+    print(f"  half: normal momentum / initial {abs(b['momentum'][1]) / (b['mass'] * 252.0):.3e}")
+    assert abs(b["momentum"][1]) > 1e-4 * b["mass"] * 252.0
 
 
-def test_no_symmetry_line_no_mirror():
+def test_no_symmetry_line_no_mirror(device):
     """Without a symmetry line nothing of it is built: no mirror slots (the particle arrays are their own, of
     n entries), no symmetry stages (tests/test_stages.py checks the plain steps kernel by kernel)."""
-    s = Solver(block_scene(), device="cpu")
+    s = Solver(block_scene(), device=device)
     assert s.mirror is None and s.p.x.shape[0] == s.p.n
     assert not any("mirror" in st.name or "slide" in st.name or "keep" in st.name for st in s.stages)
 
 
-def test_the_mirror_stages_are_in_the_step():
-    s = Solver(bar(True).resolved(), device="cpu")
+def test_the_mirror_stages_are_in_the_step(device):
+    s = Solver(bar(True).resolved(), device=device)
     names = [st.name for st in s.stages]
     assert names[:4] == ["sph_mirror", "sph_neighbours", "sph_strain_stress", "sph_mirror_stress"]
     assert names.index("sph_keep_particles") == names.index("sph_integrate") + 1
     assert s.p.x.shape[0] == s.p.n and s.mirror.arrays["x"].shape[0] == 2 * s.p.n
-    w = Solver(bar(True, "wilkins").resolved(), device="cpu")
+    w = Solver(bar(True, "wilkins").resolved(), device=device)
     nodes = w.stage("wilkins_nodes")
     assert [h.name for h in nodes.hooks] == ["wilkins_slide"]
 
 
 @pytest.mark.parametrize("scalar", [wp.float64, wp.float32])
-def test_the_mirror_of_an_oblique_line(scalar):
+def test_the_mirror_of_an_oblique_line(scalar, device):
     """mirror_state / mirror_stress on a line through (1, 2) with normal (3, 4) / 5: the ghost is the reflection
     x' = p + R (x - p), v' = R v, S' = R S R^T, B' = Q B Q^T (Q = diag(1, R)), scalars copied (numpy, to the
     precision's round-off)."""
@@ -176,12 +197,12 @@ def test_the_mirror_of_an_oblique_line(scalar):
     sc = rng.normal(size=n).astype(f)
 
     def full(a, dtype):
-        return wp.array(np.concatenate([a, np.zeros_like(a)]), dtype=dtype, device="cpu")
+        return wp.array(np.concatenate([a, np.zeros_like(a)]), dtype=dtype, device=device)
     X, V, VOL, D, P, B, C, SW, VN = (full(x, wp.vec2d), full(v, vec2), full(sc, scalar), full(s, vec3),
                                     full(sc, scalar), full(b, mat33), full(sc, scalar), full(sc, scalar),
                                     full(sc, scalar))
-    wp.launch(K.mirror_state, n, inputs=[n, wp.vec2d(*p), wp.vec2d(*nn), X, V, VOL], device="cpu")
-    wp.launch(K.mirror_stress, n, inputs=[n, wp.vec2d(*nn), D, P, B, C, SW, VN], device="cpu")
+    wp.launch(K.mirror_state, n, inputs=[n, wp.vec2d(*p), wp.vec2d(*nn), X, V, VOL], device=device)
+    wp.launch(K.mirror_stress, n, inputs=[n, wp.vec2d(*nn), D, P, B, C, SW, VN], device=device)
     tol = 1e-13 if scalar == wp.float64 else 1e-5
     assert np.allclose(X.numpy()[n:], p + (x - p) @ R.T, atol=1e-14)
     assert np.allclose(V.numpy()[n:], v @ R.T, atol=tol)
@@ -195,7 +216,7 @@ def test_the_mirror_of_an_oblique_line(scalar):
         assert np.array_equal(a.numpy()[n:], sc)
 
 
-def test_an_element_past_the_line_is_put_back():
+def test_an_element_past_the_line_is_put_back(device):
     """keep_particles / slide_nodes on the line y = 1 (normal +y): a particle past it is reflected back, position
     and velocity (it swaps sides with its mirror), one on its side is left alone; a node that was on it at the
     start of the drift slides (normal velocity 0 both ways), one the drift took past it is put on it and
@@ -203,18 +224,18 @@ def test_an_element_past_the_line_is_put_back():
     K = build_symmetry(wp.float64)
     vec2 = wp.types.vector(2, wp.float64)
     pt, nn = wp.vec2d(0.0, 1.0), wp.vec2d(0.0, 1.0)
-    x = wp.array(np.array([[0.5, 0.75], [0.5, 1.5], [0.2, 0.875]]), dtype=wp.vec2d, device="cpu")
-    v = wp.array(np.array([[3.0, -2.0], [1.0, -1.0], [1.0, 4.0]]), dtype=vec2, device="cpu")
-    wp.launch(K.keep_particles, 3, inputs=[pt, nn, x, v], device="cpu")
+    x = wp.array(np.array([[0.5, 0.75], [0.5, 1.5], [0.2, 0.875]]), dtype=wp.vec2d, device=device)
+    v = wp.array(np.array([[3.0, -2.0], [1.0, -1.0], [1.0, 4.0]]), dtype=vec2, device=device)
+    wp.launch(K.keep_particles, 3, inputs=[pt, nn, x, v], device=device)
     assert np.array_equal(x.numpy(), [[0.5, 1.25], [0.5, 1.5], [0.2, 1.125]])
     assert np.array_equal(v.numpy(), [[3.0, 2.0], [1.0, -1.0], [1.0, -4.0]])
     # nodes after a drift of dt = 0.1: node 0 started on the line (moved up by v dt = 0.2), node 1 off it,
     # node 2 crossed it
-    clock = wp.zeros(8, dtype=wp.float64, device="cpu")
+    clock = wp.zeros(8, dtype=wp.float64, device=device)
     clock.assign(np.array([0, 0, 0.1, 0, 0, 0, 0, 0], dtype=np.float64))
-    x = wp.array(np.array([[0.5, 1.2], [0.5, 1.5], [0.2, 0.9]]), dtype=wp.vec2d, device="cpu")
-    v = wp.array(np.array([[3.0, 2.0], [1.0, 2.0], [1.0, -4.0]]), dtype=vec2, device="cpu")
-    wp.launch(K.slide_nodes, 3, inputs=[pt, nn, wp.float64(1e-12), clock, x, v], device="cpu")
+    x = wp.array(np.array([[0.5, 1.2], [0.5, 1.5], [0.2, 0.9]]), dtype=wp.vec2d, device=device)
+    v = wp.array(np.array([[3.0, 2.0], [1.0, 2.0], [1.0, -4.0]]), dtype=vec2, device=device)
+    wp.launch(K.slide_nodes, 3, inputs=[pt, nn, wp.float64(1e-12), clock, x, v], device=device)
     assert np.allclose(x.numpy(), [[0.5, 1.0], [0.5, 1.5], [0.2, 1.0]], rtol=0, atol=1e-15)
     assert np.array_equal(v.numpy(), [[3.0, 0.0], [1.0, 2.0], [1.0, 0.0]])
 
@@ -229,12 +250,12 @@ def test_validation_refuses_what_the_line_does_not_cover():
     """A line through a body (nodes or particles on both sides) or behind it, two lines, contact between
     bodies, SPH heat conduction, and a batch: refused with the reason (axisymmetry: tests/test_scene.py)."""
     msg = _refusal(bar(False, "wilkins").boundary("symmetry", point=[0.0, 0.0], normal=[0.0, 1.0]))
-    assert "cuts through it (parts on both sides)" in msg and '"bar"' in msg and "[[boundary]] #1" in msg
+    assert 'the line cuts through body "bar"' in msg and '[[boundary]] #1: key "normal"' in msg
     msg = _refusal(bar(True).boundary("symmetry", point=[0.0, 5e-3], normal=[0.0, 1.0]))
     assert "one symmetry line per scene" in msg
     behind = bar(False)
     behind.boundary("symmetry", point=[0.0, 5e-3], normal=[0.0, 1.0])
-    assert "has it on the other side" in _refusal(behind)
+    assert 'body "bar" lies behind the line' in _refusal(behind)
     two = bar(True).body("other", material="steel", method="sph", shape=rect(0.0, 2e-3, 1e-3, 1e-3),
                          spacing=0.25e-3)
     assert "contact with a symmetry line is not available yet" in _refusal(two)

@@ -1217,10 +1217,10 @@ def _check_symmetry(b: Boundary, boundaries, bodies: Mapping[str, Body], physics
         d = _signed_distances(body.shape, b.point, b.normal)
         tol = 1e-9 * max(body.spacing, max(d) - min(d))  # round-off of a boundary on the line
         if min(d) < -tol:
-            where = ("cuts through it (parts on both sides)" if max(d) > tol else "has it on the other side")
-            raise _Bad(f'a line with every body on the side its normal points to: it {where} of body '
-                       f'"{body.name}"; a half model lies on one side, its cut edge on the line', kind="text",
-                       path=("normal",))
+            where = (f'the line cuts through body "{body.name}"' if max(d) > tol else
+                     f'body "{body.name}" lies behind the line')
+            raise _Bad(f"{where}: every body must lie on the side its normal points to (a half model, its cut "
+                       "edge on the line)", kind="text", path=("normal",))
     if physics.contact != "off" and len(bodies) > 1:
         raise _Bad('one body, or [physics] contact = "off" (contact with a symmetry line is not available yet: '
                    "its mirror particles and sliding nodes do not enter the contact passes)", kind="text",
