@@ -449,9 +449,9 @@ def _with(overrides=(), boundary=None, initial=None, strength=None):
 
 # What the solver cannot build yet (or without heat conduction) is refused on load, naming the entry and key.
 NOT_BUILDABLE = [
-    (_with(['scene.geometry="plane_strain"', 'boundary.0={type="symmetry", point=[0, 0], normal=[1, 0]}']),
-     '[[boundary]] #0: key "type": expected "rigid_wall" or "fixed" ("symmetry" boundaries are not available yet), '
-     'got "symmetry"'),
+    (_with(['scene.geometry="plane_strain"', 'boundary.0={type="symmetry", point=[0, 1e-3], normal=[0, 1]}']),
+     '[[boundary]] #0: key "normal": the line cuts through body "bar": every body must lie on the side its normal '
+     'points to'),
     (_with(["boundary.0.friction=0.1"]), '[[boundary]] #0: key "friction": expected 0 (wall friction is not available'),
     (_with(["boundary.0.temperature=300"]), '[[boundary]] #0: key "temperature": no temperature on a rigid_wall'),
     (_with(['scene.time_stepping="local"']), '[scene]: key "time_stepping": expected "global" with SPH bodies'),
