@@ -266,3 +266,22 @@ def test_validation_refuses_what_the_line_does_not_cover():
     bar(True, "wilkins", thermal=True).set("material.steel.thermal.conductivity=50.0").resolved()  # adiabatic edge
     from warp_impact.batch import unbatchable
     assert "symmetry lines are not batched" in unbatchable(bar(True).resolved(), "cpu")
+
+
+@pytest.mark.parametrize("method", ["sph", "wilkins"])
+def test_a_restart_on_the_line_is_bit_for_bit(method, device):
+    """The mirror particles and the sliding nodes keep no state of their own (the ghosts are refreshed from
+    the particles before each pair pass; a node slides when it starts a drift on the line): a run continued
+    from its exported state is the uninterrupted one, bit for bit."""
+    a = Solver(bar(True, method, end_time=2e-6).resolved(), device=device)
+    a.prime()
+    a.advance_to(1e-6)
+    saved = {k: v.copy() for k, v in a.export_state().items()}
+    a.advance_to(2e-6)
+    b = Solver(bar(True, method, end_time=2e-6).resolved(), device=device)
+    b.import_state(saved)
+    b.advance_to(2e-6)
+    ea, eb = (a.p, b.p) if method == "sph" else (a.mesh, b.mesh)
+    assert a.steps() == b.steps()
+    for name in ("x", "v", "dev", "pres"):
+        assert getattr(ea, name).numpy().tobytes() == getattr(eb, name).numpy().tobytes(), name
