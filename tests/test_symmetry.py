@@ -20,10 +20,11 @@ PLASTIC = {"type": "perfectly_plastic", "yield_stress": 1.2e9}
 
 
 def bar(half, method="sph", nx=16, ny=8, spacing=0.25e-3, v=-200.0, end_time=2e-6, precision="float64",
-        **numerics):
+        time_stepping="global", **numerics):
     """A plane-strain steel bar of nx x ny particles (or cells) on a rigid wall x = 0, its axis on y = 0; half:
     its upper half y >= 0 on a symmetry line y = 0. numerics: [numerics] keys (the optional pair terms)."""
-    s = wi.Scene("bar", geometry="plane_strain", end_time=end_time, precision=precision, device="cpu", cfl=0.3)
+    s = wi.Scene("bar", geometry="plane_strain", end_time=end_time, precision=precision, device="cpu", cfl=0.3,
+                 time_stepping=time_stepping)
     s.physics(strength=True, contact="auto", thermal=bool(numerics.pop("thermal", False)))
     s.output(dir="out/test", every=0.0)
     if numerics:
@@ -78,12 +79,14 @@ def test_sph_half_on_a_mirror_line_is_the_full_bar(terms, device):
     assert xh[:, 1].min() > 0.0
 
 
-def test_wilkins_half_on_a_mirror_line_is_the_full_bar(device):
+@pytest.mark.parametrize("time_stepping", ["global", "local"])
+def test_wilkins_half_on_a_mirror_line_is_the_full_bar(device, time_stepping):
     """The same bar as a quad mesh (16 x 8 cells, mirror-symmetric about y = 0) and its half with the nodes of
     y = 0 sliding on the line: nodes and cells of the half are the full model's upper half to round-off
     (the on-line nodes carry half the full model's mass and force; measured 8e-16, 1e-13, 5e-13 of the
-    scales, pressure 7e-13; the bound as in the SPH test)."""
-    out, match = run_pair("wilkins", 2e-6, device)
+    scales, pressure 7e-13; the bound as in the SPH test). With local time steps too (the nodes slide after
+    each base step's node update; measured 7e-16, 2e-13)."""
+    out, match = run_pair("wilkins", 2e-6, device, time_stepping=time_stepping)
     (_, xf, vf, _, full), (_, xh, vh, sh, half) = out[False], out[True]
     assert half.steps() == full.steps() > 100
     assert np.abs(xf[match] - xh).max() < 1e-11 * 4e-3
