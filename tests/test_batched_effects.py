@@ -240,9 +240,6 @@ def effect_batches():
 # what SceneView (batch.py) does not read per scene yet: a batch's scene reports the stage summaries of none
 # (summary.json "contacts": []) and the mixture statistics of all scenes (solver.mixture_stats(scene=k) and
 # stage.summary(scene=k) give its own)
-PER_SCENE_PENDING = ("contacts", "mixture_eos")
-
-
 def run_driver(tmp_path, scs, states=None):
     """The scenes run alone (runner.run_scene) and as one batch (runner.run_scenes): (summaries alone, batched,
     per scene (physics texts alone, batched, history.csv alone, batched)); states: a list that receives per
@@ -284,17 +281,13 @@ def test_each_combination_of_effects_batched_through_the_driver_gives_its_runs_f
         for key in sa:
             assert np.array_equal(sa[key], sb[key], equal_nan=True), (k, key)
     for k, (a, b) in enumerate(zip(alone, together)):
-        strip = {key: v for key, v in json.loads(physics(a)).items() if key not in PER_SCENE_PENDING}
-        assert strip == {key: v for key, v in json.loads(physics(b)).items() if key not in PER_SCENE_PENDING}, k
+        assert physics(a) == physics(b), k  # every summary value, the contacts and mixture statistics included
         assert texts[k][2] == texts[k][3], k
         assert a["status"] == "completed" and a["steps"] > 10
     if name == "contact_heat":
         assert alone[0]["contacts"] and alone[0]["bodies"]["b"]["max_temperature"] > chs.T2 + 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="batch.SceneView reports no stage summaries and all scenes' mixture statistics "
-                   "(summary.json contacts: [] and mixture_eos of the batch); solver.mixture_stats(scene=k) and "
-                   "stage.summary(scene=k) give the scene's own: SceneView is the lead's")
 def test_a_batched_scenes_summary_is_its_runs_whole(tmp_path):
     alone, together, texts = run_driver(tmp_path, effect_batches()["contact_heat"])
     assert all(t[0] == t[1] for t in texts)

@@ -87,6 +87,8 @@ def unbatchable(scene, device: str | None = None) -> str | None:
     why = on_cuda_refused(device or scene.scene.device)
     if why:
         return why
+    if features(scene).symmetry:
+        return "symmetry lines are not batched (their mirror particles are per run)"
     return None
 
 
@@ -299,7 +301,7 @@ class SceneView:
         self.mesh = ArraysView(s.mesh, "mesh", lay, k) if s.mesh else None
         self.contact = s.contact
         self.body_t0 = _Slice(s.body_t0, lay, k, ("body", None, False))
-        self.stages = s.stages if lay.n == 1 else ()
+        self.stages = s.stages
 
     @property
     def counts(self):
@@ -323,7 +325,11 @@ class SceneView:
         return self.solver.has_temperature()
 
     def mixture_stats(self) -> dict:
-        return self.solver.mixture_stats()
+        return self.solver.mixture_stats(scene=self.k if self.batch.layout.n > 1 else None)
+
+    def stage_summaries(self) -> dict:
+        """What the run's stages add to this scene's summary.json (of this scene alone)."""
+        return self.solver.stage_summaries(scene=self.k if self.batch.layout.n > 1 else None)
 
     def body_totals(self) -> np.ndarray:
         return self.batch.totals()[self.b0:self.b0 + self.nb].copy()

@@ -111,6 +111,7 @@ class Solver:
                 self.contact.clock, self.contact.counters = self.clock, self.counters
             self.totals = wp.zeros((len(self.body_names), ks.N_TOTALS), dtype=wp.float64, device=self.device)
             self.body_t0 = wp.array(np.array([b.temperature for b in scene.bodies]), dtype=wp.float64)
+            self.mirror = None  # the symmetry line's mirror particles (stages/symmetry.py: Mirror sets it)
             self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
         self.cells = self.stage("sph_neighbours").cells if f.sph else None
         self.use_graph = use_graph
@@ -144,6 +145,13 @@ class Solver:
             out[kind] = [(int(lo[k]), int(lo[k + 1])) for k in range(n)]
         return out
 
+    def stage_summaries(self, scene: int | None = None) -> dict:
+        """What the stages add to summary.json (scene=k: of scene k of a batch alone)."""
+        out = {}
+        for stage in self.stages:
+            out.update(stage.summary(scene=scene))
+        return out
+
     def _dt_estimate(self, scene, k: int) -> float:
         """The first step's estimate of scene k of the run (before any stress exists): cfl times the smallest
         element over the fastest signal, or the conduction limit when it is smaller."""
@@ -174,7 +182,8 @@ class Solver:
     # -- the step ---------------------------------------------------------
     def _launch_step(self):
         for stage in self.stages:
-            stage.launch()
+            if stage.inside is None:  # hooks are launched by their host stage
+                stage.launch()
 
     def prime(self):
         """One step of dt = 0 at the start: B, sound speeds and effective masses of t = 0."""

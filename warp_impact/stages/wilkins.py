@@ -49,8 +49,8 @@ class Cells(_MeshStage):
 
 
 class Nodes(_MeshStage):
-    """[local steps] the cells' impulses; the nodes' kick (gravity), drift and walls; then the hourglass work
-    at the time-centred velocity, and the walls' friction work, into the cells' heat."""
+    """[local steps] the cells' impulses; the nodes' kick (gravity), drift and walls; [hooks: stages/symmetry.py
+    Slide] then the hourglass work at the time-centred velocity, and the walls' friction work, into the cells' heat."""
     name = "wilkins_nodes"
 
     def launch(self):
@@ -58,6 +58,8 @@ class Nodes(_MeshStage):
         if self.s.features.local:
             self._launch(KW.cell_impulse, m.n_cells)
         self._launch(KW.node_update, m.n_nodes)
+        for hook in self.hooks:  # (symmetry line: the nodes on it slide) the heat sees the final velocities
+            hook.launch()
         self._launch(KW.cell_heat, m.n_cells)
 
 
