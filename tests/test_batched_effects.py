@@ -211,10 +211,11 @@ def test_the_substrate_sweep_batched_by_4_gives_the_one_by_one_rows(tmp_path):
 
 # -- through the run driver (runner.run_scenes): summary.json and history.csv of each scene ----------------
 
-def with_output(sc, every, history_every):
+def with_output(sc, every, history_every, checkpoint_every=0.0):
     import dataclasses
 
-    return dataclasses.replace(sc, output=dataclasses.replace(sc.output, every=every, history_every=history_every))
+    return dataclasses.replace(sc, output=dataclasses.replace(sc.output, every=every, history_every=history_every,
+                                                              checkpoint_every=checkpoint_every))
 
 
 def effect_batches():
@@ -226,8 +227,8 @@ def effect_batches():
                                             geometry="plane_strain", end_time=2e-7, materials=tm.LIB)
                             .replace("size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]"), "<test>")
     return {
-        "contact_heat": [with_output(moving_pair("sph", "wilkins", 10, 1300.0), 1e-9, 0.5e-9),
-                         with_output(moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0), 0.0, 0.4e-9)],
+        "contact_heat": [with_output(moving_pair("sph", "wilkins", 10, 1300.0), 1e-9, 0.5e-9, 1e-9),
+                         with_output(moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0), 0.8e-9, 0.4e-9, 0.8e-9)],
         "taylor_local": [with_output(load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=6e-6"]),
                                      0.0, 1.5e-6),
                          with_output(load_scene(None, TAYLOR + ['scene.time_stepping="local"', "scene.end_time=8e-6",
@@ -237,9 +238,6 @@ def effect_batches():
     }
 
 
-# what SceneView (batch.py) does not read per scene yet: a batch's scene reports the stage summaries of none
-# (summary.json "contacts": []) and the mixture statistics of all scenes (solver.mixture_stats(scene=k) and
-# stage.summary(scene=k) give its own)
 def run_driver(tmp_path, scs, states=None):
     """The scenes run alone (runner.run_scene) and as one batch (runner.run_scenes): (summaries alone, batched,
     per scene (physics texts alone, batched, history.csv alone, batched)); states: a list that receives per
@@ -268,8 +266,8 @@ def run_driver(tmp_path, scs, states=None):
 
 @pytest.mark.parametrize("name", ["contact_heat", "taylor_local", "mixture"])
 def test_each_combination_of_effects_batched_through_the_driver_gives_its_runs_files(name, tmp_path):
-    """Every summary.json value but those SceneView does not read per scene yet, every history row and the
-    final state (every array a checkpoint holds), bit for bit."""
+    """Every summary.json value, every history row, the final state (every array a checkpoint holds) and, for
+    the pair in contact with heat, the frames and checkpoint files, bit for bit."""
     import json
 
     from test_batched import physics
@@ -285,12 +283,12 @@ def test_each_combination_of_effects_batched_through_the_driver_gives_its_runs_f
         assert texts[k][2] == texts[k][3], k
         assert a["status"] == "completed" and a["steps"] > 10
     if name == "contact_heat":
+        from test_driver import same_h5
+
         assert alone[0]["contacts"] and alone[0]["bodies"]["b"]["max_temperature"] > chs.T2 + 1.0
-
-
-def test_a_batched_scenes_summary_is_its_runs_whole(tmp_path):
-    alone, together, texts = run_driver(tmp_path, effect_batches()["contact_heat"])
-    assert all(t[0] == t[1] for t in texts)
+        for k in range(2):  # each scene's frames and checkpoint in the batch are its run's alone
+            for f in ("frames.vtkhdf", "checkpoint.h5"):
+                same_h5(tmp_path / f"a{k}" / f, tmp_path / f"b{k}" / f)
 
 
 def test_penalty_contact_between_sph_bars_batches_bit_for_bit():
