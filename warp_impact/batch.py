@@ -38,8 +38,9 @@ within a scene only; the contact grid grouped by scene and each scene's
 neighbour lists from its own CellList, so that every candidate comes in the
 order of its own run). Scenes in contact must share the contact grid's
 radii (the same spacings; contact.search_radii): a batch of others is
-refused when it is built. Not batched, refused with a message: any batch on
-CUDA (on_cuda_refused: there a batched case departs from its one-by-one run
+refused when it is built; so are batches of different gravities (part of the
+structure). Not batched, refused with a message: symmetry lines (their mirror
+particles are per run), and any batch on CUDA (on_cuda_refused: there a batched case departs from its one-by-one run
 beyond round-off, measured on an H100 and an H200, cause not found yet; the
 one-by-one runs match the CPU).
 
