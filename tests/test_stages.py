@@ -2,6 +2,7 @@
 and launches bound by name."""
 
 import pytest
+import warp as wp
 
 from sph_scenes import block_scene
 from warp_impact import stages
@@ -73,20 +74,28 @@ def test_the_step_order_is_the_documented_one():
     assert doc == [cls.name for cls in stages.STEP]
 
 
-def test_every_array_is_model_state_or_scratch():
-    """Each array field of Particles and MeshCells is declared exactly once as model, state or scratch
-    (warp_impact/state.py): a new array must say whether a checkpoint holds it."""
+def test_every_array_is_model_state_or_scratch(device):
+    """Particles and MeshCells hold their arrays in three dataclasses, Model, State and Scratch (warp_impact/
+    state.py); an array name belongs to exactly one, a checkpoint holds the state and the model (checked), and
+    every array a built run has is one of them: a new array must say whether a checkpoint holds it."""
     import dataclasses
 
     from warp_impact import state as st
 
     for kind in (st.Particles, st.MeshCells):
-        arrays = {f.name for f in dataclasses.fields(kind) if "wp.array" in str(f.type) or f.type == "wp.array"}
-        arrays -= {"materials", "scene", "cell_scene", "node_scene"}  # built from the scene: structs and the
-        #                                                                 batch's scene indices
-        named = st.MODEL_ARRAYS[kind] + st.STATE_ARRAYS[kind] + st.SCRATCH_ARRAYS[kind]
-        assert sorted(named) == sorted(set(named)), f"{kind.__name__}: an array named twice"
-        assert set(named) == arrays, f"{kind.__name__}: {sorted(arrays ^ set(named))}"
+        parts = [{f.name for f in dataclasses.fields(cls)} for cls in kind.PARTS.values()]
+        assert sum(map(len, parts)) == len(set().union(*parts)), f"{kind.__name__}: an array in two parts"
+        rebuilt = {"materials", "scene", "cell_scene", "node_scene"}  # from the scene: structs, scene indices
+        assert set(st.MODEL_ARRAYS[kind]) == parts[0] - rebuilt and set(st.STATE_ARRAYS[kind]) == parts[1]
+        assert set(st.SCRATCH_ARRAYS[kind]) == parts[2]
+    for method in ("sph", "wilkins"):  # the element sets of a run: every array attribute is in a part
+        s = Solver(block_scene(method=method), device)
+        obj = s.p if method == "sph" else s.mesh
+        plain = {k for k, v in vars(obj).items() if isinstance(v, wp.array)}
+        assert not plain, f"{method}: arrays outside Model/State/Scratch: {sorted(plain)}"
+        assert obj.x is obj.state.x and obj.mat_id is obj.model.mat_id  # read through the set by name
+        ck = st.state_arrays(obj)
+        assert set(ck) <= set(st.MODEL_ARRAYS[type(obj)] + st.STATE_ARRAYS[type(obj)])
 
 
 def test_the_contact_stage_says_what_it_adds_to_the_summary(device, tmp_path):

@@ -8,7 +8,8 @@ strength, wall impulses without walls.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -23,15 +24,9 @@ def np_scalar(scalar):
 
 
 @dataclass
-class Particles:
-    """Model (constant) and state (evolving) of all SPH particles.
+class ParticleModel:
+    """Built from the scene alone, constant over a run (a restart rebuilds it and checks the checkpoint's)."""
 
-    Units SI. Shapes (N,) unless noted. Positions are float64 always.
-    """
-
-    n: int
-    body_names: list
-    # Model:
     body: wp.array  # int, body index
     mat_id: wp.array  # int, material index
     mass: wp.array  # kg (ring mass 2 pi r A rho0 in axisymmetry)
@@ -43,7 +38,13 @@ class Particles:
     wall_point: wp.array  # vec2d
     wall_normal: wp.array  # vec2d, unit, into the domain
     wall_mu: wp.array  # float64 Coulomb coefficient per wall; empty when every wall is frictionless
-    # State:
+    scene: wp.array = None  # int: the scene of each particle in a batch (warp_impact/batch.py); empty otherwise
+
+
+@dataclass
+class ParticleState:
+    """What a step changes and the next step reads: with the model, exactly what a checkpoint holds."""
+
     x: wp.array  # vec2d positions at t^n (m)
     v: wp.array  # vec2 velocities at t^(n-1/2), or t^n when synchronised (m/s)
     vol: wp.array  # particle volume (m^3; m^2 per unit depth in plane strain)
@@ -56,7 +57,13 @@ class Particles:
     peak_p: wp.array  # max EOS pressure seen (Pa)
     peak_t: wp.array  # max temperature seen (K), empty when not heated
     impulse: wp.array  # vec2 impulse received from walls (N s), empty without walls
-    # Work:
+    overflow: wp.array  # int[scenes] largest count seen above capacity (per scene of a batch)
+
+
+@dataclass
+class ParticleScratch:
+    """Per-step temporaries, written in a step before any reads them (not in a checkpoint)."""
+
     bmat: wp.array  # mat33 correction matrix B = T^-1
     self_grad: wp.array  # vec2 grad phi_i(x_i) = -sum_j grad phi_j(x_i) (forces' self term)
     vol_next: wp.array  # volume at level n, committed to vol by integrate
@@ -68,16 +75,50 @@ class Particles:
     meff: wp.array  # effective mass (kg), eq. 1.30
     nbr: wp.array  # int (cap, N) neighbour-major lists
     count: wp.array  # int neighbour counts
-    overflow: wp.array  # int[scenes] largest count seen above capacity (per scene of a batch)
     shepard: wp.array = None  # Shepard sum sum_j W_ij A_j (contact: surface particles), empty without contact
-    scene: wp.array = None  # int: the scene of each particle in a batch (warp_impact/batch.py); empty otherwise
     art_r: wp.array = None  # vec3 artificial stress R (Pa): -eps x the tensile part of the stress; None unless
     #                         [numerics] artificial_stress (as art_acc, art_edot)
     art_acc: wp.array = None  # vec2 artificial-stress part of acc (m/s^2); None unless [numerics] artificial_stress
     art_edot: wp.array = None  # its work rate at v^(n-1/2) (W/kg); None unless [numerics] artificial_stress
     shift_dx: wp.array = None  # vec2 particle shift of the step (m), added to the drift; None unless
     #                            [numerics] particle_shift
-    extras: dict = field(default_factory=dict)
+
+
+class _ElementSet:
+    """Elements seen through one object: ``p.x`` is ``p.state.x`` (Model, State and Scratch are dataclasses;
+    an array name belongs to exactly one of them). Built from keyword arrays, each put in its part; the
+    other keywords (counts, names, host maps) are plain attributes."""
+
+    PARTS: dict = {}  # part name -> dataclass
+
+    def __init__(self, **kw):
+        for part, cls in self.PARTS.items():
+            names = {f.name for f in dataclasses.fields(cls)}
+            object.__setattr__(self, part, cls(**{k: kw.pop(k) for k in list(kw) if k in names}))
+        for k, v in kw.items():
+            object.__setattr__(self, k, v)
+
+    def __getattr__(self, name):  # only for names that are not plain attributes
+        part = _OWNER.get((type(self), name))
+        if part is None:
+            raise AttributeError(f"{type(self).__name__} has no array or attribute {name!r}")
+        return getattr(object.__getattribute__(self, part), name)
+
+    def __setattr__(self, name, value):
+        part = _OWNER.get((type(self), name))
+        setattr(getattr(self, part), name, value) if part else object.__setattr__(self, name, value)
+
+
+class Particles(_ElementSet):
+    """All SPH particles: n, body_names, extras, and the arrays of .model, .state and .scratch by name.
+
+    Units SI. Shapes (N,) unless noted. Positions are float64 always.
+    """
+
+    PARTS = {"model": ParticleModel, "state": ParticleState, "scratch": ParticleScratch}
+
+    def __init__(self, n: int, body_names: list, extras: dict | None = None, **arrays):
+        super().__init__(n=n, body_names=body_names, extras=extras or {}, **arrays)
 
 
 def wall_arrays(walls, device):
@@ -204,15 +245,10 @@ def new_clock(device, t0: float, dt_min, cfl):
 
 
 @dataclass
-class MeshCells:
-    """Model and state of all Wilkins (mesh) bodies: nodes, polygon cells (CSR), corners.
+class MeshModel:
+    """Built from the scene alone, constant over a run. A corner is an entry of cell_nodes (cell c owns corners
+    cell_start[c] .. cell_start[c+1]-1)."""
 
-    A corner is an entry of cell_nodes (cell c owns corners cell_start[c] .. cell_start[c+1]-1).
-    """
-
-    n_nodes: int
-    n_cells: int
-    # Model:
     cell_start: wp.array  # int (C+1,)
     cell_nodes: wp.array  # int (K,), counter-clockwise per cell
     cell_mass: wp.array  # kg (ring mass in axisymmetry)
@@ -228,9 +264,17 @@ class MeshCells:
     wall_point: wp.array
     wall_normal: wp.array
     wall_mu: wp.array  # float64 Coulomb coefficient per wall; empty when every wall is frictionless
-    # State:
-    x: wp.array  # vec2d node positions (m)
     x_ref: wp.array  # vec2d initial node positions (the hourglass stiffness' reference)
+    cell_scene: wp.array = None  # int: the scene of each cell in a batch (warp_impact/batch.py); empty otherwise
+    node_scene: wp.array = None  # int: the scene of each node in a batch; empty otherwise
+
+
+@dataclass
+class MeshState:
+    """What a step changes and the next step reads: with the model, exactly what a checkpoint holds. Cells keep
+    their forces, viscosity and hourglass terms between their updates (local steps)."""
+
+    x: wp.array  # vec2d node positions (m)
     v: wp.array  # vec2 node velocities (m/s)
     impulse: wp.array  # vec2 wall impulse per node (N s), empty without walls
     vol: wp.array  # cell volume (m^3, m^2 per unit depth in plane strain)
@@ -243,7 +287,6 @@ class MeshCells:
     temp: wp.array  # K, empty when unused
     peak_p: wp.array
     peak_t: wp.array
-    # Work:
     corner_force: wp.array  # vec2 (K,)
     hg_power: wp.array  # W: anti-hourglass power per cell
     corner_hg: wp.array  # vec2 anti-hourglass viscous + sub-zonal force per corner (their work: cell_heat)
@@ -257,13 +300,26 @@ class MeshCells:
     corner_impulse: wp.array  # vec2 (K,): a cell's impulse for its nodes, consumed by node_update
     corner_friction: wp.array = None  # (K,) J: wall friction work of a corner's node since its cell's last
     #                                   cell_heat, which takes it; empty without wall friction
-    boundary_edges: object = None  # host (E, 2) int32: free-boundary edges a -> b, counter-clockwise, all bodies
-    #                                (topology.boundary_edges)
-    connectivity: tuple = ()  # host int32 copies (cell_start, cell_nodes) for output
-    topology: object = None  # MeshTopology of all bodies (warp_impact/topology.py): corner, face, boundary maps;
-    #                          cell_start, cell_nodes, node_start, node_corners above are its device copies
-    cell_scene: wp.array = None  # int: the scene of each cell in a batch (warp_impact/batch.py); empty otherwise
-    node_scene: wp.array = None  # int: the scene of each node in a batch; empty otherwise
+
+
+@dataclass
+class MeshScratch:
+    """Per-step temporaries: none (every mesh array is read by a later step)."""
+
+
+class MeshCells(_ElementSet):
+    """All Wilkins (mesh) bodies: nodes, polygon cells (CSR), corners; n_nodes, n_cells and the host maps
+    (connectivity, boundary_edges, topology), and the arrays of .model, .state and .scratch by name."""
+
+    PARTS = {"model": MeshModel, "state": MeshState, "scratch": MeshScratch}
+
+    def __init__(self, n_nodes: int, n_cells: int, connectivity: tuple = (), boundary_edges=None, topology=None,
+                 **arrays):
+        # connectivity: host int32 copies (cell_start, cell_nodes) for output; boundary_edges: host (E, 2) int32
+        # free-boundary edges a -> b, counter-clockwise, all bodies; topology: MeshTopology of all bodies
+        # (warp_impact/topology.py), of which cell_start, cell_nodes, node_start, node_corners are device copies
+        super().__init__(n_nodes=n_nodes, n_cells=n_cells, connectivity=connectivity, boundary_edges=boundary_edges,
+                         topology=topology, **arrays)
 
 
 def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, strength_on, body_index, local=False,
@@ -354,30 +410,24 @@ def build_mesh(scene, KW, scalar, device, use_temperature, heating, walls, stren
     )
 
 
-# What each array of Particles and MeshCells is (tests/test_stages.py checks that every array is named once):
+# Which part holds each array name (an array name belongs to one part: tests/test_stages.py)
+_OWNER = {(kind, f.name): part for kind in (Particles, MeshCells) for part, cls in kind.PARTS.items()
+          for f in dataclasses.fields(cls)}
+# Built from the scene but not in a checkpoint: the material structs and a batch's scene indices
+_REBUILT = ("materials", "scene", "cell_scene", "node_scene")
+
+
+def _names(kind, part) -> tuple:
+    return tuple(f.name for f in dataclasses.fields(kind.PARTS[part]) if f.name not in _REBUILT)
+
+
 # MODEL   built from the scene alone (a restart rebuilds them and checks they match the checkpoint's);
 # STATE   what a step changes and the next step reads: exactly what a checkpoint holds besides the model;
 # SCRATCH per-step temporaries, written in a step before they are read (not in a checkpoint; a restart
 #         from a checkpoint without them is bit for bit: tests/test_restart.py).
-MODEL_ARRAYS = {
-    Particles: ("body", "mat_id", "mass", "h", "half_spacing", "radius", "table", "wall_point", "wall_normal",
-                "wall_mu"),
-    MeshCells: ("cell_start", "cell_nodes", "cell_mass", "cell_body", "mat_id", "node_mass", "node_body",
-                "node_start", "node_corners", "on_axis", "table", "wall_point", "wall_normal", "wall_mu", "x_ref"),
-}
-STATE_ARRAYS = {
-    Particles: ("x", "v", "vol", "dev", "pres", "energy", "eps_p", "w_plastic", "temp", "peak_p", "peak_t",
-                "impulse", "overflow"),
-    # Wilkins cells keep their forces, viscosity and hourglass terms between their updates (local steps)
-    MeshCells: ("x", "v", "impulse", "vol", "dev", "pres", "visc", "energy", "eps_p", "w_plastic", "temp", "peak_p",
-                "peak_t", "corner_force", "hg_power", "corner_hg", "hg_energy", "cell_level", "cell_t_last",
-                "corner_x_prev", "cell_dt", "cell_elapsed", "corner_impulse", "corner_friction"),
-}
-SCRATCH_ARRAYS = {
-    Particles: ("bmat", "self_grad", "vol_next", "sound", "av_switch", "acc", "edot", "av_acc", "meff", "nbr", "count",
-                "shepard", "art_r", "art_acc", "art_edot", "shift_dx"),
-    MeshCells: (),
-}
+MODEL_ARRAYS = {kind: _names(kind, "model") for kind in (Particles, MeshCells)}
+STATE_ARRAYS = {kind: _names(kind, "state") for kind in (Particles, MeshCells)}
+SCRATCH_ARRAYS = {kind: _names(kind, "scratch") for kind in (Particles, MeshCells)}
 
 
 def state_arrays(obj) -> dict:
