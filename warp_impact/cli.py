@@ -40,7 +40,8 @@ def _parser():
     sp.add_argument("--out", default=None, help="sweep output directory (default: [sweep] out, else out/<name>)")
     where = sp.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="start a local dask cluster of N worker processes (1 thread each)")
+                       help="start a local dask cluster of N worker processes (1 thread each; CUDA cases: each pinned to "
+                            "one of the host's GPUs in turn, see docs/sweeps.md)")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="run on an existing dask scheduler, e.g. tcp://10.0.0.1:8786")
     sp.add_argument("--device", default=None, help="auto | cpu | cuda | cuda:N for every case (default: [sweep] device, "

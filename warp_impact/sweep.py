@@ -73,6 +73,9 @@ TABLES = {"sweep": ("base", "name", "out", "device", "batch"), "grid": None, "zi
 FORCED = ("output.every=0",)  # frames are not kept in sweeps
 KILL_ENV = "WARP_IMPACT_SWEEP_KILL_ONCE"  # test hook: "INDEX:MARKER" kills the process running case INDEX once
 TIMING_COLUMNS = ("wall_time_s", "case_time_s", "worker")
+GPUS_ENV = "WARP_IMPACT_GPUS"  # the GPUs local workers are pinned to, e.g. "0,1" (default: every CUDA device)
+PIN_ENV = "CUDA_VISIBLE_DEVICES"  # a pinned worker sees its one GPU as cuda:0
+PINNED_ENV = "WARP_IMPACT_PINNED_GPU"  # set in a pinned worker: its GPU (rows name it with the worker)
 
 
 @dataclass
@@ -287,7 +290,8 @@ def _payload(spec: dict, scene, snaps: dict, folder: Path, case_time: float) -> 
     metrics = coating_metrics(scene, snaps["start"], snaps["end"], summary, spec["particle"], spec["substrate"])
     return {"index": spec["index"], "id": spec["id"], "metrics": metrics, "summary": summary,
             "history": (folder / "history.csv").read_text(), "case_time_s": case_time,
-            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+            "worker": f"{socket.gethostname()}:{os.getpid()}" + (f":gpu{os.environ[PINNED_ENV]}"
+                                                             if PINNED_ENV in os.environ else "")}
 
 
 def _quiet_warp() -> None:
@@ -468,8 +472,49 @@ class _Bar:
             self.bar.stop()
 
 
-def _cluster(workers: int | None, scheduler: str | None):
-    """A dask.distributed Client: on an existing scheduler, or on a LocalCluster of processes of one thread."""
+def worker_gpus(sw: Sweep) -> list:
+    """The GPUs (CUDA device indices, as text) that local workers are pinned to, one each in turn: those of
+    WARP_IMPACT_GPUS when set (a comma list; empty: none), else, when the cases run on CUDA (their device
+    "auto", "cuda" or "cuda:N"), every CUDA device of this host; none for CPU cases."""
+    env = os.environ.get(GPUS_ENV)
+    if env is not None:
+        return [g.strip() for g in env.split(",") if g.strip()]
+    devices = {c.scene.scene.device for c in sw.cases}
+    if devices <= {"cpu"}:
+        return []
+    import warp as wp
+
+    _quiet_warp()
+    return [str(k) for k in range(wp.get_cuda_device_count())]
+
+
+def pinned_gpu(worker_name, gpus: list) -> str:
+    """The GPU of local worker number worker_name (LocalCluster names its workers 0, 1, ...): one per GPU in
+    turn."""
+    return gpus[int(worker_name) % len(gpus)]
+
+
+def _pin_plugin(gpus: list):
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class PinGPU(WorkerPlugin):
+        """Pins a local worker to its GPU before its first case: CUDA_VISIBLE_DEVICES (read when CUDA starts
+        in the worker, at its first case's wp.init), so the worker's cuda:0 is its own GPU."""
+
+        name = "warp-impact-pin-gpu"
+
+        def __init__(self, gpus):
+            self.gpus = list(gpus)
+
+        def setup(self, worker):
+            os.environ[PIN_ENV] = os.environ[PINNED_ENV] = pinned_gpu(worker.name, self.gpus)
+
+    return PinGPU(gpus)
+
+
+def _cluster(workers: int | None, scheduler: str | None, gpus: list = ()):
+    """A dask.distributed Client: on an existing scheduler, or on a LocalCluster of processes of one thread,
+    each pinned to one of gpus in turn when there are any (worker_gpus)."""
     try:
         import logging
 
@@ -483,7 +528,10 @@ def _cluster(workers: int | None, scheduler: str | None):
             raise SceneError(f"--scheduler {scheduler}: cannot connect to a dask scheduler there ({e})") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    client = Client(cluster)
+    if gpus:
+        client.register_plugin(_pin_plugin(gpus))  # on every worker, before any case is sent
+    return client, cluster
 
 
 def run_sweep(sw: Sweep, workers: int | None = None, scheduler: str | None = None, progress: bool = True,
@@ -495,7 +543,8 @@ def run_sweep(sw: Sweep, workers: int | None = None, scheduler: str | None = Non
     groups = batches(sw, todo, batch or sw.batch)  # refused before anything is written
     client = cluster = None
     if todo and (workers is not None or scheduler is not None):
-        client, cluster = _cluster(workers, scheduler)  # before anything is written: a bad address writes nothing
+        gpus = worker_gpus(sw) if scheduler is None else []  # a cluster of one's own: one worker per GPU
+        client, cluster = _cluster(workers, scheduler, gpus)  # before anything is written: a bad address writes nothing
     try:
         return _run(sw, out, todo, groups, client, progress, write_every)
     finally:
