@@ -91,9 +91,12 @@ def test_every_array_is_model_state_or_scratch(device):
     for method in ("sph", "wilkins"):  # the element sets of a run: every array attribute is in a part
         s = Solver(block_scene(method=method), device)
         obj = s.p if method == "sph" else s.mesh
-        plain = {k for k, v in vars(obj).items() if isinstance(v, wp.array)}
+        parts = {f.name for part in obj.PARTS for f in dataclasses.fields(getattr(obj, part))}
+        plain = {k for k, v in vars(obj).items() if isinstance(v, wp.array)} - parts
         assert not plain, f"{method}: arrays outside Model/State/Scratch: {sorted(plain)}"
-        assert obj.x is obj.state.x and obj.mat_id is obj.model.mat_id  # read through the set by name
+        for part in obj.PARTS:  # read through the set by name: the part's own arrays
+            for f in dataclasses.fields(getattr(obj, part)):
+                assert getattr(obj, f.name) is getattr(getattr(obj, part), f.name), f.name
         ck = st.state_arrays(obj)
         assert set(ck) <= set(st.MODEL_ARRAYS[type(obj)] + st.STATE_ARRAYS[type(obj)])
 

@@ -87,26 +87,27 @@ class ParticleScratch:
 class _ElementSet:
     """Elements seen through one object: ``p.x`` is ``p.state.x`` (Model, State and Scratch are dataclasses;
     an array name belongs to exactly one of them). Built from keyword arrays, each put in its part; the
-    other keywords (counts, names, host maps) are plain attributes."""
+    other keywords (counts, names, host maps) are plain attributes. The set keeps its parts' arrays as its
+    own attributes too (a read is a plain attribute read: kernel arguments are bound by name at each
+    launch), so an array is replaced through the set (``p.x = a`` sets ``p.state.x``), not through a part."""
 
     PARTS: dict = {}  # part name -> dataclass
 
     def __init__(self, **kw):
         for part, cls in self.PARTS.items():
             names = {f.name for f in dataclasses.fields(cls)}
-            object.__setattr__(self, part, cls(**{k: kw.pop(k) for k in list(kw) if k in names}))
+            values = cls(**{k: kw.pop(k) for k in list(kw) if k in names})
+            object.__setattr__(self, part, values)
+            for f in dataclasses.fields(cls):
+                object.__setattr__(self, f.name, getattr(values, f.name))
         for k, v in kw.items():
             object.__setattr__(self, k, v)
 
-    def __getattr__(self, name):  # only for names that are not plain attributes
-        part = _OWNER.get((type(self), name))
-        if part is None:
-            raise AttributeError(f"{type(self).__name__} has no array or attribute {name!r}")
-        return getattr(object.__getattribute__(self, part), name)
-
     def __setattr__(self, name, value):
         part = _OWNER.get((type(self), name))
-        setattr(getattr(self, part), name, value) if part else object.__setattr__(self, name, value)
+        if part:
+            setattr(getattr(self, part), name, value)
+        object.__setattr__(self, name, value)
 
 
 class Particles(_ElementSet):
