@@ -5,7 +5,7 @@ counters and body totals at every stop; and so does a batch of one.
 
 Tolerance: none (module docstring of tests/test_batched.py: each scene keeps its own clock, its own neighbour
 and contact candidates in the order of its own run, and is held while it waits). The driver here steps the
-Solver of a batch as batch.run_batch does (per-scene stops, held scenes), so that the kernels' side is tested
+Solver of a batch as runner.run_scenes does (per-scene stops, held scenes), so that the kernels' side is tested
 whatever run loop drives them.
 """
 
@@ -42,7 +42,7 @@ def reached(c, k):
 
 
 def run_together(scs, stops):
-    """The scenes as one batch, each to its own stops (as batch.run_batch steps them): (solver, per scene the
+    """The scenes as one batch, each to its own stops (as runner.run_scenes steps them): (solver, per scene the
     body totals at each of its stops)."""
     check(scs, "cpu")
     s = Solver(merge(scs), "cpu", batch=scs)
