@@ -95,6 +95,12 @@ def build_contact(scalar):
     def kernel(f):
         return wp.kernel(f, module=module)
 
+    # Parameters are named as the arrays of warp_impact/contact.py: ContactSet that they take (launches bind them
+    # by name): per contact point kind, body, radius, prev, next, x3, active, mass, nrm, nrm_valid, plane, scene
+    # and the pass's s_*; pt_x, pt_v are the pass's position and velocity buffers; x, v (and node_mass, p_mass,
+    # acc) in the gathers, scatters and penalty kernels are the particles' or nodes' own; r_slave, r_gather,
+    # r_penalty the grid queries' radii.
+
     @func
     def seg_normal(xa: wp.vec2d, xb: wp.vec2d) -> wp.vec2d:
         e = xb - xa
@@ -148,8 +154,8 @@ def build_contact(scalar):
     def gather_particles(
         x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2), m_contact: wp.array(dtype=scalar),
         shepard: wp.array(dtype=scalar), surface_below: scalar,
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
-        pt_m: wp.array(dtype=scalar), pt_active: wp.array(dtype=int),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
+        mass: wp.array(dtype=scalar), active: wp.array(dtype=int),
     ):
         """Particle i is contact point i; active = 1 when its kernel support is cut (a surface particle:
         Shepard sum below surface_below): the smooth surface's normals and the heat facets (every particle
@@ -157,37 +163,37 @@ def build_contact(scalar):
         i = wp.tid()
         xi = x[i]
         pt_x[i] = xi
-        pt_x3[i] = wp.vec3(float(xi[0]), float(xi[1]), 0.0)
+        x3[i] = wp.vec3(float(xi[0]), float(xi[1]), 0.0)
         pt_v[i] = v[i]
-        pt_m[i] = m_contact[i]
-        active = 0
+        mass[i] = m_contact[i]
+        surf = 0
         if shepard[i] < surface_below:
-            active = 1
-        pt_active[i] = active
+            surf = 1
+        active[i] = surf
 
     @kernel
     def gather_nodes(
-        offset: int, node_of: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2),
+        n_sph: int, node_of: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2),
         node_mass: wp.array(dtype=scalar),
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
-        pt_m: wp.array(dtype=scalar), pt_active: wp.array(dtype=int),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3), pt_v: wp.array(dtype=vec2),
+        mass: wp.array(dtype=scalar), active: wp.array(dtype=int),
     ):
         i = wp.tid()
-        k = offset + i
+        k = n_sph + i
         j = node_of[i]
         xj = x[j]
         pt_x[k] = xj
-        pt_x3[k] = wp.vec3(float(xj[0]), float(xj[1]), 0.0)
+        x3[k] = wp.vec3(float(xj[0]), float(xj[1]), 0.0)
         pt_v[k] = v[j]
-        pt_m[k] = node_mass[j]
-        pt_active[k] = 1
+        mass[k] = node_mass[j]
+        active[k] = 1
 
     @kernel
     def surface_normals(
-        grid: wp.uint64, axisym: int, pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int),
-        pt_radius: wp.array(dtype=scalar), pt_active: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
-        pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
-        nrm_out: wp.array(dtype=vec2), valid_out: wp.array(dtype=int),
+        grid: wp.uint64, axisym: int, kind: wp.array(dtype=int), body: wp.array(dtype=int),
+        radius: wp.array(dtype=scalar), active: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
+        x3: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int),
+        nrm: wp.array(dtype=vec2), nrm_valid: wp.array(dtype=int),
     ):
         """Outward normal of an SPH surface particle i: minus the weighted offset of its body's particles
         within NORMAL_REACH r_i, sum_j w_j (x_j - x_i), w = (1 - d / R)^2 (the direction of minus the gradient
@@ -195,12 +201,12 @@ def build_contact(scalar):
         images across the axis). valid = 0 where that centroid lies less than NORMAL_MIN_OFFSET r_i inside
         (an interior particle, a one-particle-thick jet, an isolated particle): no normal there."""
         i = wp.tid()
-        nrm_out[i] = vec2()
-        valid_out[i] = 0
-        if pt_kind[i] != KIND_PARTICLE or pt_active[i] == 0:
+        nrm[i] = vec2()
+        nrm_valid[i] = 0
+        if kind[i] != KIND_PARTICLE or active[i] == 0:
             return
         xi = pt_x[i]
-        ri = f64(pt_radius[i])
+        ri = f64(radius[i])
         reach = f64(NORMAL_REACH) * ri
         rq = reach
         mirror = int(0)
@@ -209,10 +215,10 @@ def build_contact(scalar):
             rq = reach + f64(2.0) * wp.max(xi[1], f64(0.0))
         acc = wp.vec2d(f64(0.0), f64(0.0))
         wsum = f64(0.0)
-        q = wp.hash_grid_query(grid, pt_x3[i], float(rq), scene_of(pt_scene, i))
+        q = wp.hash_grid_query(grid, x3[i], float(rq), scene_of(scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            if pt_body[j] != pt_body[i] or pt_kind[j] != KIND_PARTICLE:
+            if body[j] != body[i] or kind[j] != KIND_PARTICLE:
                 continue
             xj = pt_x[j]
             if j != i:
@@ -235,15 +241,15 @@ def build_contact(scalar):
         if off < f64(NORMAL_MIN_OFFSET) * ri * wsum:
             return
         n = acc * (f64(-1.0) / off)
-        nrm_out[i] = vec2(scalar(n[0]), scalar(n[1]))
-        valid_out[i] = 1
+        nrm[i] = vec2(scalar(n[0]), scalar(n[1]))
+        nrm_valid[i] = 1
 
     @kernel
     def surface_planes(
-        grid: wp.uint64, pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int),
-        pt_radius: wp.array(dtype=scalar), pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
-        pt_scene: wp.array(dtype=int),
-        nrm: wp.array(dtype=vec2), valid: wp.array(dtype=int), plane_out: wp.array(dtype=int),
+        grid: wp.uint64, kind: wp.array(dtype=int), body: wp.array(dtype=int),
+        radius: wp.array(dtype=scalar), pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3),
+        scene: wp.array(dtype=int),
+        nrm: wp.array(dtype=vec2), nrm_valid: wp.array(dtype=int), plane: wp.array(dtype=int),
     ):
         """plane = 1: the surface of SPH particle i, as a feature others hit, is its tangent plane, the line
         through x_i + r_i n_i normal to n_i (else its disk). Only where the normal is valid, the plane is
@@ -254,11 +260,11 @@ def build_contact(scalar):
         a particle one row in). A plane's normal (written over n_i) is normal to the secant through the nearest
         supports on either side."""
         i = wp.tid()
-        plane_out[i] = 0
-        if valid[i] == 0:
+        plane[i] = 0
+        if nrm_valid[i] == 0:
             return
         xi = pt_x[i]
-        ri = f64(pt_radius[i])
+        ri = f64(radius[i])
         ni = wp.vec2d(f64(nrm[i][0]), f64(nrm[i][1]))
         ti = wp.vec2d(-ni[1], ni[0])
         reach = f64(PLANE_REACH) * ri
@@ -266,10 +272,10 @@ def build_contact(scalar):
         right = int(-1)
         dl = reach
         dr = reach
-        q = wp.hash_grid_query(grid, pt_x3[i], float(reach), scene_of(pt_scene, i))
+        q = wp.hash_grid_query(grid, x3[i], float(reach), scene_of(scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            if j == i or pt_body[j] != pt_body[i] or pt_kind[j] != KIND_PARTICLE:
+            if j == i or body[j] != body[i] or kind[j] != KIND_PARTICLE:
                 continue
             d = pt_x[j] - xi
             if wp.length(d) >= reach:
@@ -294,14 +300,14 @@ def build_contact(scalar):
         if wp.dot(ns, ni) < f64(0.0):
             ns = -ns
         nrm[i] = vec2(scalar(ns[0]), scalar(ns[1]))
-        plane_out[i] = 1
+        plane[i] = 1
 
     @func
-    def nearest_feature(grid: wp.uint64, radius: float, n_bodies: int, depth_max: f64,
-                        role: wp.array(dtype=int), corner: wp.array(dtype=int), pt_kind: wp.array(dtype=int),
-                        pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-                        pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
-                        pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
+    def nearest_feature(grid: wp.uint64, r_query: float, n_bodies: int, depth_max: f64,
+                        role: wp.array(dtype=int), corner: wp.array(dtype=int), kind: wp.array(dtype=int),
+                        body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+                        prev: wp.array(dtype=int), next: wp.array(dtype=int), pt_x: wp.array(dtype=wp.vec2d),
+                        nrm: wp.array(dtype=vec2), plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
                         use_plane: int, n_slave: wp.vec2d,
                         bs: int, xs: wp.vec2d, rs: f64, xq: wp.vec3, sq: int):
         """(a, b, w, gap, normal, body) of the nearest feature of another body (role[bs, bf] = 1) to the disk
@@ -309,7 +315,7 @@ def build_contact(scalar):
         particle (b = -1) or the segment a -> b; a = -1 when none."""
         # Nearest feature: an SPH body's surface is made of its particles' pieces: the nearest particle (the
         # smallest disk gap |xs - xj| - rs - rj) owns the point; its piece is its tangent plane where it has
-        # one (pt_plane, use_plane: the smooth surface, a flat lattice's exactly) and its disk elsewhere. A
+        # one (plane, use_plane: the smooth surface, a flat lattice's exactly) and its disk elsewhere. A
         # plane's gap is never above the disk's, so no slave disk ends inside the nearest master disk. A
         # mesh body's surface is the polyline, whose signed distance is the g of the segment with the
         # smallest |g + rs|. With both kinds around, the deeper of the two wins.
@@ -325,18 +331,18 @@ def build_contact(scalar):
         sw = f64(0.0)
         ns = wp.vec2d(f64(0.0), f64(0.0))
         bseg = int(0)
-        q = wp.hash_grid_query(grid, xq, radius, sq)
+        q = wp.hash_grid_query(grid, xq, r_query, sq)
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            bj = pt_body[j]
+            bj = body[j]
             if bj == bs or role[bs * n_bodies + bj] == 0:
                 continue
-            if pt_kind[j] == KIND_PARTICLE:
+            if kind[j] == KIND_PARTICLE:
                 d = xs - pt_x[j]
                 dist = wp.length(d)
-                g = dist - rs - f64(pt_radius[j])
+                g = dist - rs - f64(radius[j])
                 # the grid's query also returns points of far cells (hashed together): only those within reach
-                if dist > f64(0.0) and dist < f64(radius) and g < gp and g > -depth_max:
+                if dist > f64(0.0) and dist < f64(r_query) and g < gp and g > -depth_max:
                     gp = g
                     pj = j
                     np_ = d / dist
@@ -344,14 +350,14 @@ def build_contact(scalar):
             else:
                 mode = corner[bs * n_bodies + bj]
                 for side in range(2):
-                    a = pt_prev[j]
+                    a = prev[j]
                     b = j
                     if side == 1:
                         a = j
-                        b = pt_next[j]
+                        b = next[j]
                     if a >= 0 and b >= 0:
-                        p = pt_prev[a]
-                        nx = pt_next[b]
+                        p = prev[a]
+                        nx = next[b]
                         xp = pt_x[a]
                         xn = pt_x[b]
                         has_p = int(0)
@@ -373,12 +379,12 @@ def build_contact(scalar):
                             ns = sn
                             bseg = bj
         if pj >= 0 and use_plane != 0:
-            if pt_plane[pj] != 0 and smooth[bs * n_bodies + bp] != 0:
+            if plane[pj] != 0 and smooth[bs * n_bodies + bp] != 0:
                 # the plane piece reaches a spacing to either side of its particle (a flat row's pieces
                 # overlap); deeper than depth_max is the far side, as for the disks
-                nj = wp.vec2d(f64(pt_nrm[pj][0]), f64(pt_nrm[pj][1]))
+                nj = wp.vec2d(f64(nrm[pj][0]), f64(nrm[pj][1]))
                 d = xs - pt_x[pj]
-                rj = f64(pt_radius[pj])
+                rj = f64(radius[pj])
                 gplane = wp.dot(d, nj) - rs - rj
                 if wp.abs(d[0] * nj[1] - d[1] * nj[0]) < f64(2.0) * rj:
                     # a slave on a plane itself (n_slave, else 0) facing this one within 60 degrees: the
@@ -396,13 +402,13 @@ def build_contact(scalar):
 
     @kernel
     def find_features(
-        grid: wp.uint64, radius: float, n_bodies: int, depth_max: f64,
+        grid: wp.uint64, r_slave: float, n_bodies: int, depth_max: f64,
         role: wp.array(dtype=int), corner: wp.array(dtype=int),
-        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-        pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int),
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
-        pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
-        pt_scene: wp.array(dtype=int),
+        kind: wp.array(dtype=int), body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+        prev: wp.array(dtype=int), next: wp.array(dtype=int),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3),
+        nrm: wp.array(dtype=vec2), plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
+        scene: wp.array(dtype=int),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
         s_n: wp.array(dtype=vec2), s_gap: wp.array(dtype=scalar), s_fbody: wp.array(dtype=int),
     ):
@@ -412,30 +418,30 @@ def build_contact(scalar):
         s = wp.tid()
         s_a[s] = -1
         n_slave = wp.vec2d(f64(0.0), f64(0.0))
-        if pt_plane[s] != 0:
-            n_slave = wp.vec2d(f64(pt_nrm[s][0]), f64(pt_nrm[s][1]))
-        fa, fb, fw, gap, nrm, fbody = nearest_feature(grid, radius, n_bodies, depth_max, role, corner, pt_kind,
-                                                      pt_body, pt_radius, pt_prev, pt_next, pt_x, pt_nrm, pt_plane,
-                                                      smooth, 1, n_slave, pt_body[s], pt_x[s], f64(pt_radius[s]),
-                                                      pt_x3[s], scene_of(pt_scene, s))
+        if plane[s] != 0:
+            n_slave = wp.vec2d(f64(nrm[s][0]), f64(nrm[s][1]))
+        fa, fb, fw, gap, f_nrm, fbody = nearest_feature(grid, r_slave, n_bodies, depth_max, role, corner, kind,
+                                                        body, radius, prev, next, pt_x, nrm, plane,
+                                                        smooth, 1, n_slave, body[s], pt_x[s], f64(radius[s]),
+                                                        x3[s], scene_of(scene, s))
         if fa < 0 or gap >= f64(0.0):
             return
         s_a[s] = fa
         s_b[s] = fb
         s_w[s] = scalar(fw)
-        s_n[s] = vec2(scalar(nrm[0]), scalar(nrm[1]))
+        s_n[s] = vec2(scalar(f_nrm[0]), scalar(f_nrm[1]))
         s_gap[s] = scalar(gap)
         s_fbody[s] = fbody
 
     @kernel
     def find_heat_pairs(
-        grid: wp.uint64, radius: float, reach: float, n_bodies: int, depth_max: f64, gap_frac: f64,
+        grid: wp.uint64, r_slave: float, reach: float, n_bodies: int, depth_max: f64, gap_frac: f64,
         role: wp.array(dtype=int), corner: wp.array(dtype=int),
-        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-        pt_prev: wp.array(dtype=int), pt_next: wp.array(dtype=int), pt_active: wp.array(dtype=int),
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
-        pt_nrm: wp.array(dtype=vec2), pt_plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
-        pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
+        kind: wp.array(dtype=int), body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+        prev: wp.array(dtype=int), next: wp.array(dtype=int), active: wp.array(dtype=int),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3),
+        nrm: wp.array(dtype=vec2), plane: wp.array(dtype=int), smooth: wp.array(dtype=int),
+        scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
         h_a: wp.array(dtype=int), h_a2: wp.array(dtype=int), h_w2: wp.array(dtype=scalar),
     ):
         """The heat facet of point s (an SPH surface particle's disk, or the boundary segment s -> next(s) of
@@ -451,37 +457,37 @@ def build_contact(scalar):
         surface point is not formed, so that the gather (over surface points) always sees it: what one side
         gains the other loses, however the surfaces have stretched."""
         s = wp.tid()
-        sq = scene_of(pt_scene, s)
+        sq = scene_of(scene, s)
         if held(clock, counters, sq):  # a scene waiting at its stop keeps its stop's pairs
             return
         h_a[s] = -1
         h_a2[s] = -1
         h_w2[s] = scalar(0.0)
-        if pt_active[s] == 0:
+        if active[s] == 0:
             return
         xs = pt_x[s]
-        rs = f64(pt_radius[s])
-        xq = pt_x3[s]
+        rs = f64(radius[s])
+        xq = x3[s]
         size = f64(2.0) * rs
-        if pt_kind[s] == KIND_NODE:
-            nx = pt_next[s]
+        if kind[s] == KIND_NODE:
+            nx = next[s]
             if nx < 0:
                 return
             size = wp.length(pt_x[nx] - xs)
             xs = f64(0.5) * (xs + pt_x[nx])
             rs = f64(0.0)
             xq = wp.vec3(float(xs[0]), float(xs[1]), 0.0)
-        fa, fb, fw, gap, nrm, fbody = nearest_feature(grid, radius, n_bodies, depth_max, role, corner, pt_kind,
-                                                      pt_body, pt_radius, pt_prev, pt_next, pt_x, pt_nrm, pt_plane,
-                                                      smooth, 0, wp.vec2d(f64(0.0), f64(0.0)), pt_body[s], xs,
-                                                      rs, xq, sq)
-        if fa < 0 or pt_active[fa] == 0 or wp.length(pt_x3[fa] - pt_x3[s]) >= reach:
+        fa, fb, fw, gap, f_nrm, fbody = nearest_feature(grid, r_slave, n_bodies, depth_max, role, corner, kind,
+                                                        body, radius, prev, next, pt_x, nrm, plane,
+                                                        smooth, 0, wp.vec2d(f64(0.0), f64(0.0)), body[s], xs,
+                                                        rs, xq, sq)
+        if fa < 0 or active[fa] == 0 or wp.length(x3[fa] - x3[s]) >= reach:
             return  # a feature inside its body (not a surface point) or beyond the gather makes no pair
         tol = size  # the larger of the facet's and the feature's sizes
         if fb >= 0:
             tol = wp.max(tol, wp.length(pt_x[fb] - pt_x[fa]))
         else:
-            tol = wp.max(tol, f64(2.0) * f64(pt_radius[fa]))
+            tol = wp.max(tol, f64(2.0) * f64(radius[fa]))
         if gap >= gap_frac * tol:
             return
         h_a[s] = fa
@@ -489,21 +495,21 @@ def build_contact(scalar):
             # the line of the two (that body's surface there), the extents being the spacings
             j2 = int(-1)
             best = f64(1.0e300)
-            q = wp.hash_grid_query(grid, xq, radius, sq)
+            q = wp.hash_grid_query(grid, xq, r_slave, sq)
             j = int(0)
             while wp.hash_grid_query_next(q, j):
-                if j != fa and pt_body[j] == fbody and pt_kind[j] == KIND_PARTICLE and pt_active[j] != 0:
+                if j != fa and body[j] == fbody and kind[j] == KIND_PARTICLE and active[j] != 0:
                     dj = wp.length(xs - pt_x[j])
                     if dj < best:
                         best = dj
                         j2 = j
-            if j2 >= 0 and wp.length(pt_x3[j2] - pt_x3[s]) < reach:
+            if j2 >= 0 and wp.length(x3[j2] - x3[s]) < reach:
                 e = pt_x[j2] - pt_x[fa]
                 l12 = wp.length(e)
                 ct = wp.dot(xs - pt_x[fa], e) / l12
                 half = f64(0.5) * size
-                r1 = f64(pt_radius[fa])
-                r2 = f64(pt_radius[j2])
+                r1 = f64(radius[fa])
+                r2 = f64(radius[j2])
                 o1 = wp.max(wp.min(ct + half, r1) - wp.max(ct - half, -r1), f64(0.0))
                 o2 = wp.max(wp.min(ct + half, l12 + r2) - wp.max(ct - half, l12 - r2), f64(0.0))
                 if o2 > f64(0.0):
@@ -519,25 +525,25 @@ def build_contact(scalar):
             a2 = int(-1)
             out = f64(0.0)
             if out_hi >= out_lo:
-                if pt_next[fb] >= 0:
+                if next[fb] >= 0:
                     a2 = fb  # the next segment starts at b
                     out = out_hi
-            elif pt_prev[fa] >= 0:
-                a2 = pt_prev[fa]
+            elif prev[fa] >= 0:
+                a2 = prev[fa]
                 out = out_lo
-            if a2 >= 0 and out > f64(0.0) and wp.length(pt_x3[a2] - pt_x3[s]) < reach:
+            if a2 >= 0 and out > f64(0.0) and wp.length(x3[a2] - x3[s]) < reach:
                 h_a2[s] = a2
                 h_w2[s] = scalar(wp.min(out / size, f64(1.0)))
 
     @kernel
     def feature_load(
-        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
+        grid: wp.uint64, r_gather: float, x3: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar), load: wp.array(dtype=scalar),
     ):
         """load_k = sum of the weights of the slaves whose feature holds point k (gathered)."""
         k = wp.tid()
         total = scalar(0.0)
-        q = wp.hash_grid_query(grid, pt_x3[k], radius, scene_of(pt_scene, k))
+        q = wp.hash_grid_query(grid, x3[k], r_gather, scene_of(scene, k))
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             a = s_a[s]
@@ -549,8 +555,8 @@ def build_contact(scalar):
 
     @kernel
     def slave_impulse(
-        n_bodies: int, friction: wp.array(dtype=scalar), pt_body: wp.array(dtype=int), pt_v: wp.array(dtype=vec2),
-        pt_m: wp.array(dtype=scalar), load: wp.array(dtype=scalar),
+        n_bodies: int, friction: wp.array(dtype=scalar), body: wp.array(dtype=int), pt_v: wp.array(dtype=vec2),
+        mass: wp.array(dtype=scalar), load: wp.array(dtype=scalar),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
         s_n: wp.array(dtype=vec2), s_gap: wp.array(dtype=scalar), s_fbody: wp.array(dtype=int),
         s_j: wp.array(dtype=vec2), s_dx: wp.array(dtype=vec2),
@@ -566,10 +572,10 @@ def build_contact(scalar):
         fb = s_b[s]
         wb = s_w[s]
         wa = scalar(1.0) - wb
-        inv = scalar(1.0) / pt_m[s] + wa * load[fa] / pt_m[fa]
+        inv = scalar(1.0) / mass[s] + wa * load[fa] / mass[fa]
         vf = pt_v[fa] * wa
         if fb >= 0:
-            inv = inv + wb * load[fb] / pt_m[fb]
+            inv = inv + wb * load[fb] / mass[fb]
             vf = vf + pt_v[fb] * wb
         n = s_n[s]
         vrel = pt_v[s] - vf
@@ -578,7 +584,7 @@ def build_contact(scalar):
         if vn < scalar(0.0):
             jn = -vn / inv
             jv = n * jn
-            mu = friction[pt_body[s] * n_bodies + s_fbody[s]]
+            mu = friction[body[s] * n_bodies + s_fbody[s]]
             if mu > scalar(0.0):
                 vt = vrel - n * vn
                 lt = wp.length(vt)
@@ -590,8 +596,8 @@ def build_contact(scalar):
 
     @kernel
     def apply_pass(
-        grid: wp.uint64, radius: float, pt_x3: wp.array(dtype=wp.vec3), pt_scene: wp.array(dtype=int),
-        pt_m: wp.array(dtype=scalar),
+        grid: wp.uint64, r_gather: float, x3: wp.array(dtype=wp.vec3), scene: wp.array(dtype=int),
+        mass: wp.array(dtype=scalar),
         s_a: wp.array(dtype=int), s_b: wp.array(dtype=int), s_w: wp.array(dtype=scalar),
         s_j: wp.array(dtype=vec2), s_dx: wp.array(dtype=vec2),
         pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
@@ -604,7 +610,7 @@ def build_contact(scalar):
         if s_a[k] >= 0:
             dj = s_j[k]
             dx = s_dx[k]
-        q = wp.hash_grid_query(grid, pt_x3[k], radius, scene_of(pt_scene, k))
+        q = wp.hash_grid_query(grid, x3[k], r_gather, scene_of(scene, k))
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             a = s_a[s]
@@ -619,15 +625,15 @@ def build_contact(scalar):
                 continue
             dj = dj - s_j[s] * wk
             dx = dx - s_dx[s] * wk
-        inv_m = scalar(1.0) / pt_m[k]
+        inv_m = scalar(1.0) / mass[k]
         v_out[k] = pt_v[k] + dj * inv_m
         x_out[k] = pt_x[k] + wp.vec2d(f64(dx[0] * inv_m), f64(dx[1] * inv_m))
 
     @func
-    def penalty_sum(grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
-                    pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-                    pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3),
-                    stiffness: wp.array(dtype=scalar), pt_scene: wp.array(dtype=int), i: int):
+    def penalty_sum(grid: wp.uint64, r_query: float, n_bodies: int, penalty: wp.array(dtype=int),
+                    kind: wp.array(dtype=int), body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+                    pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3),
+                    stiffness: wp.array(dtype=scalar), scene: wp.array(dtype=int), i: int):
         """(force on particle i, its half of its pairs' energy) from the penalty pairs: every particle j of a
         body in a penalty pair with i's (penalty[b_i, b_j] = 1) whose disk overlaps i's, by
         delta = r_i + r_j - |x_i - x_j| > 0, pushes along x_i - x_j with k_ij delta, the pair's potential
@@ -635,21 +641,21 @@ def build_contact(scalar):
         operations in either order: the pair's forces are equal and opposite to the bit."""
         f = wp.vec2d(f64(0.0), f64(0.0))
         e = f64(0.0)
-        bi = pt_body[i]
+        bi = body[i]
         xi = pt_x[i]
-        ri = f64(pt_radius[i])
+        ri = f64(radius[i])
         ki = f64(stiffness[i])
-        q = wp.hash_grid_query(grid, pt_x3[i], radius, scene_of(pt_scene, i))
+        q = wp.hash_grid_query(grid, x3[i], r_query, scene_of(scene, i))
         j = int(0)
         while wp.hash_grid_query_next(q, j):
-            if pt_kind[j] != KIND_PARTICLE:
+            if kind[j] != KIND_PARTICLE:
                 continue
-            bj = pt_body[j]
+            bj = body[j]
             if bj == bi or penalty[bi * n_bodies + bj] == 0:
                 continue
             d = xi - pt_x[j]
             dist = wp.length(d)
-            d0 = ri + f64(pt_radius[j])
+            d0 = ri + f64(radius[j])
             if dist < d0 and dist > f64(0.0):
                 kj = f64(stiffness[j])
                 k = ki * kj / (ki + kj)
@@ -660,45 +666,45 @@ def build_contact(scalar):
 
     @kernel
     def penalty_force(
-        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
-        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
-        pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
-        mass: wp.array(dtype=scalar),
+        grid: wp.uint64, r_penalty: float, n_bodies: int, penalty: wp.array(dtype=int),
+        kind: wp.array(dtype=int), body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64), counters: wp.array(dtype=int),
+        p_mass: wp.array(dtype=scalar),
         acc: wp.array(dtype=vec2),
     ):
         """[[contact]] normal = "penalty": adds the penalty pairs' force on particle i (penalty_sum) over its
         carried mass to its acceleration a^n (the leapfrog then integrates a conservative force)."""
         i = wp.tid()
-        if held(clock, counters, scene_of(pt_scene, i)):  # as the forces of a scene waiting at its stop
+        if held(clock, counters, scene_of(scene, i)):  # as the forces of a scene waiting at its stop
             return
-        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness,
-                           pt_scene, i)
-        inv_m = f64(1.0) / f64(mass[i])
+        f, e = penalty_sum(grid, r_penalty, n_bodies, penalty, kind, body, radius, pt_x, x3, stiffness,
+                           scene, i)
+        inv_m = f64(1.0) / f64(p_mass[i])
         acc[i] = acc[i] + vec2(scalar(f[0] * inv_m), scalar(f[1] * inv_m))
 
     @kernel
     def penalty_energy(
-        grid: wp.uint64, radius: float, n_bodies: int, penalty: wp.array(dtype=int),
-        pt_kind: wp.array(dtype=int), pt_body: wp.array(dtype=int), pt_radius: wp.array(dtype=scalar),
-        pt_x: wp.array(dtype=wp.vec2d), pt_x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
-        pt_scene: wp.array(dtype=int), slot: int, totals: wp.array2d(dtype=wp.float64),
+        grid: wp.uint64, r_penalty: float, n_bodies: int, penalty: wp.array(dtype=int),
+        kind: wp.array(dtype=int), body: wp.array(dtype=int), radius: wp.array(dtype=scalar),
+        pt_x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3), stiffness: wp.array(dtype=scalar),
+        scene: wp.array(dtype=int), slot: int, totals: wp.array2d(dtype=wp.float64),
     ):
         """Each particle's half of its penalty pairs' potential energy, added to its body's totals[., slot]."""
         i = wp.tid()
-        f, e = penalty_sum(grid, radius, n_bodies, penalty, pt_kind, pt_body, pt_radius, pt_x, pt_x3, stiffness,
-                           pt_scene, i)
+        f, e = penalty_sum(grid, r_penalty, n_bodies, penalty, kind, body, radius, pt_x, x3, stiffness,
+                           scene, i)
         if e > f64(0.0):
-            wp.atomic_add(totals, pt_body[i], slot, e)
+            wp.atomic_add(totals, body[i], slot, e)
 
     @kernel
     def scatter_particles(axisym: int, pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
-                          pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
+                          scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
                           counters: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
         """In axisymmetry the axis mirrors particles here too: a correction along the line between two
         particles near the axis may push one across r = 0, where its ring volume 2 pi r A would be negative."""
         i = wp.tid()
-        if held(clock, counters, scene_of(pt_scene, i)):  # a scene waiting at its stop is left as it is
+        if held(clock, counters, scene_of(scene, i)):  # a scene waiting at its stop is left as it is
             return
         xi = pt_x[i]
         vi = pt_v[i]
@@ -709,14 +715,14 @@ def build_contact(scalar):
         v[i] = vi
 
     @kernel
-    def scatter_nodes(offset: int, node_of: wp.array(dtype=int), on_axis: wp.array(dtype=int),
+    def scatter_nodes(n_sph: int, node_of: wp.array(dtype=int), on_axis: wp.array(dtype=int),
                       pt_x: wp.array(dtype=wp.vec2d), pt_v: wp.array(dtype=vec2),
-                      pt_scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
+                      scene: wp.array(dtype=int), clock: wp.array(dtype=wp.float64),
                       counters: wp.array(dtype=int), x: wp.array(dtype=wp.vec2d), v: wp.array(dtype=vec2)):
         """Nodes on the axis of an axisymmetric body stay on it (v_r = 0)."""
         i = wp.tid()
-        k = offset + i
-        if held(clock, counters, scene_of(pt_scene, k)):
+        k = n_sph + i
+        if held(clock, counters, scene_of(scene, k)):
             return
         j = node_of[i]
         xk = pt_x[k]

@@ -59,6 +59,7 @@ import warp as wp
 
 from .kernels import contact as kc
 from .kernels.neighbors import auto_dims
+from .stages.base import launch
 from .state import np_scalar
 
 SURFACE_BELOW = 0.95
@@ -363,27 +364,25 @@ class ContactSet:
         else:
             self.grid.build(self.x3, self.r_slave, groups=self.scene)
 
-    def _penalty_pairs(self) -> list:
+    def _penalty_pairs(self) -> dict:
         """Gathers the points and builds the contact grid at the current positions; the penalty kernels' common
-        inputs."""
+        inputs that are not the contact set's arrays by name."""
         self._gather_points()
         self._build_grid()
-        return [self.grid.id, self.r_penalty, self.n_bodies, self.penalty, self.kind, self.body, self.radius,
-                self.x[0], self.x3, self.stiffness, self.scene]
+        return {"grid": self.grid.id, "pt_x": self.x[0]}
 
     def launch_penalty(self):
         """[[contact]] normal = "penalty": the pair forces at x^n, added to the particles' a^n (after forces,
         before the kick), over the contact grid built here at x^n."""
-        wp.launch(self.K.penalty_force, self.p.n,
-                  inputs=self._penalty_pairs() + [self.clock, self.counters, self.p.mass, self.p.acc],
-                  device=self.device)
+        launch(self.K.penalty_force, self.p.n, self, device=self.device, p_mass=self.p.mass, acc=self.p.acc,
+               **self._penalty_pairs())
 
     def penalty_totals(self, totals, slot):
         """Adds the penalty pairs' potential energy at the current positions to the bodies' totals[:, slot]
         (half of each pair to each side; host-called with the totals)."""
         if self.penalty_on:
-            wp.launch(self.K.penalty_energy, self.p.n, inputs=self._penalty_pairs() + [slot, totals],
-                      device=self.device)
+            launch(self.K.penalty_energy, self.p.n, self, device=self.device, slot=slot, totals=totals,
+                   **self._penalty_pairs())
 
     def _heat_layout(self, heat_role, mesh, node_of, nxt, arr, seg_max):
         """Arrays of the heat exchange across contacts (kernels/thermal.py): the facets' pairs h_a, the cell
@@ -459,16 +458,17 @@ class ContactSet:
         return out
 
     def _gather_points(self):
+        """The points' positions, velocities and masses from their particles and nodes (into x[0], v[0]). The
+        gathers and scatters bind the element set's arrays (x, v, its mass) explicitly: the contact set's arrays
+        of those names are the points' (kernel arguments are bound by name: stages/base.py)."""
         K, p, m, d = self.K, self.p, self.m, self.device
         x, v = self.x, self.v
         if p:
-            wp.launch(K.gather_particles, p.n,
-                      inputs=[p.x, p.v, p.mass if self.carried_sph else p.meff, p.shepard, self.surface_below,
-                              x[0], self.x3, v[0], self.mass, self.active], device=d)
+            launch(K.gather_particles, p.n, self, device=d, x=p.x, v=p.v, shepard=p.shepard,
+                   m_contact=p.mass if self.carried_sph else p.meff, pt_x=x[0], pt_v=v[0])
         if m and len(self.node_of):
-            wp.launch(K.gather_nodes, len(self.node_of),
-                      inputs=[self.n_sph, self.node_of_d, m.x, m.v, m.node_mass, x[0], self.x3, v[0], self.mass,
-                              self.active], device=d)
+            launch(K.gather_nodes, len(self.node_of), self, device=d, node_of=self.node_of_d,
+                   x=m.x, v=m.v, node_mass=m.node_mass, pt_x=x[0], pt_v=v[0])
 
     def launch(self):
         """The contact passes of one step, after the drift (x^(n+1), v^(n+1/2)); with heat across contacts,
@@ -479,42 +479,27 @@ class ContactSet:
             return
         self._gather_points()
         self._build_grid()
+        grid = self.grid.id
         if self.smooth_on:  # the SPH surface's normals and planes at the gathered positions (both passes use them)
-            wp.launch(K.surface_normals, self.n_sph,
-                      inputs=[self.grid.id, int(self.axisym), self.kind, self.body, self.radius, self.active, x[0],
-                              self.x3, self.scene, self.nrm, self.nrm_valid], device=d)
-            wp.launch(K.surface_planes, self.n_sph,
-                      inputs=[self.grid.id, self.kind, self.body, self.radius, x[0], self.x3, self.scene, self.nrm,
-                              self.nrm_valid, self.plane], device=d)
+            launch(K.surface_normals, self.n_sph, self, device=d, grid=grid, axisym=int(self.axisym), pt_x=x[0])
+            launch(K.surface_planes, self.n_sph, self, device=d, grid=grid, pt_x=x[0])
         cur = 0
-        for k in self.passes:
-            wp.launch(K.find_features, self.n,
-                      inputs=[self.grid.id, self.r_slave, self.n_bodies, self.depth_max, self.role[k], self.corner,
-                              self.kind, self.body, self.radius, self.prev, self.next, x[cur], self.x3,
-                              self.nrm, self.plane, self.smooth, self.scene, self.s_a, self.s_b, self.s_w, self.s_n,
-                              self.s_gap, self.s_fbody], device=d)
-            wp.launch(K.feature_load, self.n, inputs=[self.grid.id, self.r_gather, self.x3, self.scene, self.s_a,
-                                                      self.s_b, self.s_w, self.load], device=d)
-            wp.launch(K.slave_impulse, self.n,
-                      inputs=[self.n_bodies, self.friction, self.body, v[cur], self.mass, self.load, self.s_a,
-                              self.s_b, self.s_w, self.s_n, self.s_gap, self.s_fbody, self.s_j, self.s_dx], device=d)
-            wp.launch(K.apply_pass, self.n,
-                      inputs=[self.grid.id, self.r_gather, self.x3, self.scene, self.mass, self.s_a, self.s_b, self.s_w,
-                              self.s_j, self.s_dx, x[cur], v[cur], x[1 - cur], v[1 - cur]], device=d)
+        for k in self.passes:  # pass k: its roles; the points' positions and velocities in x[cur], v[cur]
+            launch(K.find_features, self.n, self, device=d, grid=grid, role=self.role[k], pt_x=x[cur])
+            launch(K.feature_load, self.n, self, device=d, grid=grid)
+            launch(K.slave_impulse, self.n, self, device=d, pt_v=v[cur])
+            launch(K.apply_pass, self.n, self, device=d, grid=grid, pt_x=x[cur], pt_v=v[cur], x_out=x[1 - cur],
+                   v_out=v[1 - cur])
             cur = 1 - cur
         if self.heat:
-            wp.launch(K.find_heat_pairs, self.n,
-                      inputs=[self.grid.id, self.r_slave, 0.99 * self.r_heat, self.n_bodies, self.depth_max, HEAT_GAP,
-                              self.heat_role, self.corner, self.kind, self.body, self.radius, self.prev, self.next,
-                              self.active, x[cur], self.x3, self.nrm, self.plane, self.smooth, self.scene, self.clock,
-                              self.counters, self.h_a, self.h_a2, self.h_w2], device=d)
+            launch(K.find_heat_pairs, self.n, self, device=d, grid=grid, reach=0.99 * self.r_heat, gap_frac=HEAT_GAP,
+                   role=self.heat_role, pt_x=x[cur])
         if p:
-            wp.launch(K.scatter_particles, p.n, inputs=[int(self.axisym), x[cur], v[cur], self.scene, self.clock,
-                                                        self.counters, p.x, p.v], device=d)
+            launch(K.scatter_particles, p.n, self, device=d, axisym=int(self.axisym), pt_x=x[cur], pt_v=v[cur],
+                   x=p.x, v=p.v)
         if m and len(self.node_of):
-            wp.launch(K.scatter_nodes, len(self.node_of),
-                      inputs=[self.n_sph, self.node_of_d, m.on_axis, x[cur], v[cur], self.scene, self.clock,
-                              self.counters, m.x, m.v], device=d)
+            launch(K.scatter_nodes, len(self.node_of), self, device=d, node_of=self.node_of_d,
+                   on_axis=m.on_axis, pt_x=x[cur], pt_v=v[cur], x=m.x, v=m.v)
 
 
 # -- host-side diagnostics (numpy; tests and tools/contact_corner.py) ----------------------------------------
