@@ -159,7 +159,7 @@ def build_thermal(scalar, axisym: bool):
         return wp.kernel(f, module=module)
 
     @func
-    def active(substep: int, th_clock: wp.array(dtype=wp.float64), s: int) -> bool:
+    def substep_runs(substep: int, th_clock: wp.array(dtype=wp.float64), s: int) -> bool:
         return substep < int(th_clock[s * N_TH_CLOCK + TH_N_SUB])
 
     @func
@@ -180,7 +180,7 @@ def build_thermal(scalar, axisym: bool):
         h: wp.array(dtype=scalar),
         vol_next: wp.array(dtype=scalar),
         scene: wp.array(dtype=int),
-        contact_g: wp.array(dtype=scalar),  # conductance of the particle's contact facets (W/K), empty: none
+        point_g: wp.array(dtype=scalar),  # conductance of the particle's contact facets (W/K), empty: none
         th_clock: wp.array(dtype=wp.float64),
     ):
         i = wp.tid()
@@ -189,8 +189,8 @@ def build_thermal(scalar, axisym: bool):
         if pr[0] > scalar(0.0):
             hi = wp.float64(h[i])
             dt = wp.float64(stability) * hi * hi * wp.float64(mass[i] * pr[1] / (vol_next[i] * pr[0]))
-            if contact_g.shape[0] > 0:  # the contact exchange's Gershgorin rate G / C adds to the operator's
-                dt = wp.float64(1.0) / (wp.float64(1.0) / dt + wp.float64(contact_g[i] / (mass[i] * pr[1])))
+            if point_g.shape[0] > 0:  # the contact exchange's Gershgorin rate G / C adds to the operator's
+                dt = wp.float64(1.0) / (wp.float64(1.0) / dt + wp.float64(point_g[i] / (mass[i] * pr[1])))
             if dt < th_clock[t0 + TH_DT_MIN]:
                 wp.atomic_min(th_clock, t0 + TH_DT_MIN, dt)
 
@@ -209,7 +209,7 @@ def build_thermal(scalar, axisym: bool):
         nbr: wp.array2d(dtype=int),
         count: wp.array(dtype=int),
         temp: wp.array(dtype=scalar),
-        contact_q: wp.array(dtype=scalar),  # heat rate across contacts into each particle (W), empty: none
+        point_q: wp.array(dtype=scalar),  # heat rate across contacts into each particle (W), empty: none
         facet: wp.array(dtype=vec2),  # offset from the particle to its contact facet (m), 0 = none
         # Data out:
         flux: wp.array(dtype=vec2),
@@ -220,7 +220,7 @@ def build_thermal(scalar, axisym: bool):
         """G_i, f_i = -V_i k_i G_i (+ the contact heat's dipole Q_i o_i), f_i . S_i, and a copy of T_i (pass 2
         reads it while T changes)."""
         i = wp.tid()
-        if not active(substep, th_clock, scene_of(scene, i)):
+        if not substep_runs(substep, th_clock, scene_of(scene, i)):
             return
         xi = x[i]
         hi = h[i]
@@ -234,8 +234,8 @@ def build_thermal(scalar, axisym: bool):
             g += gij * (temp[j] - ti)
             s += gij
         f = -vol_next[i] * props[mat_id[i]][0] * g
-        if contact_q.shape[0] > 0:
-            f += facet[i] * contact_q[i]
+        if point_q.shape[0] > 0:
+            f += facet[i] * point_q[i]
         flux[i] = f
         self_term[i] = wp.dot(f, s)
         grad[i] = g
@@ -261,7 +261,7 @@ def build_thermal(scalar, axisym: bool):
         grad: wp.array(dtype=vec2),
         t_prev: wp.array(dtype=scalar),
         t_fixed: wp.array(dtype=scalar),
-        contact_q: wp.array(dtype=scalar),  # heat rate across contacts into each particle (W), empty: none
+        point_q: wp.array(dtype=scalar),  # heat rate across contacts into each particle (W), empty: none
         # Data in/out:
         temp: wp.array(dtype=scalar),
         energy: wp.array(dtype=scalar),
@@ -271,7 +271,7 @@ def build_thermal(scalar, axisym: bool):
         + the heat across contacts; T and e advance."""
         m = wp.tid()
         t0 = scene_of(scene, m) * N_TH_CLOCK
-        if not active(substep, th_clock, scene_of(scene, m)):
+        if not substep_runs(substep, th_clock, scene_of(scene, m)):
             return
         xm = x[m]
         vm = vol[m]
@@ -280,8 +280,8 @@ def build_thermal(scalar, axisym: bool):
         tm = t_prev[m]
         wm = scalar(beta) * scalar(2.0) * vol_next[m]
         q = -self_term[m]
-        if contact_q.shape[0] > 0:
-            q += contact_q[m]
+        if point_q.shape[0] > 0:
+            q += point_q[m]
         for k in range(count[m]):
             n = nbr[k, m]
             q += wp.dot(flux[n], grad_weight(bmat[n], xm, x[n], h[n], vm))
@@ -387,7 +387,7 @@ def build_thermal(scalar, axisym: bool):
         x: wp.array(dtype=wp.vec2d),
         centre: wp.array(dtype=wp.vec2d),
         corner_pt: wp.array(dtype=int),  # contact point whose facet is this free face, -1 = none; empty: none
-        contact_g: wp.array(dtype=scalar),  # conductance of that point's contact facets (W/K)
+        point_g: wp.array(dtype=scalar),  # conductance of that point's contact facets (W/K)
         # Data out:
         corner_g: wp.array(dtype=scalar),
         corner_w: wp.array(dtype=vec2),
@@ -420,7 +420,7 @@ def build_thermal(scalar, axisym: bool):
                 m11 += d[1] * d[1]
             elif corner_pt.shape[0] > 0:
                 if corner_pt[c] >= 0:
-                    total += contact_g[corner_pt[c]]
+                    total += point_g[corner_pt[c]]
             g = scalar(gw[0])
             corner_g[c] = g
             corner_w[c] = vec2(scalar(sign * gw[1]), scalar(sign * gw[2]))
@@ -447,11 +447,11 @@ def build_thermal(scalar, axisym: bool):
         cell_lsq: wp.array(dtype=mat22),
         temp: wp.array(dtype=scalar),
         # Data out:
-        grad: wp.array(dtype=vec2),
+        cell_grad: wp.array(dtype=vec2),
     ):
         """Least-squares gradient over the face neighbours (exact for linear fields)."""
         a = wp.tid()
-        if not active(substep, th_clock, scene_of(cell_scene, a)):
+        if not substep_runs(substep, th_clock, scene_of(cell_scene, a)):
             return
         ta = temp[a]
         r = vec2()
@@ -460,7 +460,7 @@ def build_thermal(scalar, axisym: bool):
             if b >= 0:
                 d = centre[b] - centre[a]
                 r += vec2(scalar(d[0]), scalar(d[1])) * (temp[b] - ta)
-        grad[a] = cell_lsq[a] * r
+        cell_grad[a] = cell_lsq[a] * r
 
     @kernel
     def cell_flux(
@@ -471,26 +471,26 @@ def build_thermal(scalar, axisym: bool):
         corner_nbr: wp.array(dtype=int),
         corner_g: wp.array(dtype=scalar),
         corner_w: wp.array(dtype=vec2),
-        grad: wp.array(dtype=vec2),
+        cell_grad: wp.array(dtype=vec2),
         temp: wp.array(dtype=scalar),
         corner_pt: wp.array(dtype=int),
-        contact_q: wp.array(dtype=scalar),  # heat rate across contacts into each contact point's element (W)
+        point_q: wp.array(dtype=scalar),  # heat rate across contacts into each contact point's element (W)
         # Data out:
         heat: wp.array(dtype=scalar),
     ):
         a = wp.tid()
-        if not active(substep, th_clock, scene_of(cell_scene, a)):
+        if not substep_runs(substep, th_clock, scene_of(cell_scene, a)):
             return
         ta = temp[a]
-        ga = grad[a]
+        ga = cell_grad[a]
         q = scalar(0.0)
         for c in range(cell_start[a], cell_start[a + 1]):
             b = corner_nbr[c]
             if b >= 0:
-                q += corner_g[c] * (temp[b] - ta) + wp.dot(scalar(0.5) * (ga + grad[b]), corner_w[c])
+                q += corner_g[c] * (temp[b] - ta) + wp.dot(scalar(0.5) * (ga + cell_grad[b]), corner_w[c])
             elif corner_pt.shape[0] > 0:
                 if corner_pt[c] >= 0:
-                    q += contact_q[corner_pt[c]]
+                    q += point_q[corner_pt[c]]
         heat[a] = q
 
     @kernel
@@ -510,7 +510,7 @@ def build_thermal(scalar, axisym: bool):
     ):
         a = wp.tid()
         sc = scene_of(cell_scene, a)
-        if not active(substep, th_clock, sc):
+        if not substep_runs(substep, th_clock, sc):
             return
         cp = props[mat_id[a]][1]
         t_old = temp[a]
@@ -534,18 +534,18 @@ def build_thermal(scalar, axisym: bool):
         return c_temp[seg_cell[k]]
 
     @func
-    def facet_resistance(k: int, n_sph: int, pt_next: wp.array(dtype=int), node_of: wp.array(dtype=int),
+    def facet_resistance(k: int, n_sph: int, next: wp.array(dtype=int), node_of: wp.array(dtype=int),
                          seg_cell: wp.array(dtype=int), p_half: wp.array(dtype=scalar), m_x: wp.array(dtype=wp.vec2d),
                          centre: wp.array(dtype=wp.vec2d)) -> wp.float64:
         """Distance d from the centre of point k's element to its contact facet: the particle's half spacing
         (its disk's radius), or the cell centroid's depth behind the segment k -> next(k)."""
         if k < n_sph:
             return wp.float64(p_half[k])
-        return face_depth(m_x[node_of[k - n_sph]], m_x[node_of[pt_next[k] - n_sph]], centre[seg_cell[k]])
+        return face_depth(m_x[node_of[k - n_sph]], m_x[node_of[next[k] - n_sph]], centre[seg_cell[k]])
 
     @func
     def feature_conductance(a: int, ks: wp.float64, rs: wp.float64, area: wp.float64, n_sph: int,
-                            pt_next: wp.array(dtype=int), node_of: wp.array(dtype=int), seg_cell: wp.array(dtype=int),
+                            next: wp.array(dtype=int), node_of: wp.array(dtype=int), seg_cell: wp.array(dtype=int),
                             props: wp.array(dtype=vec2), p_mat: wp.array(dtype=int), p_half: wp.array(dtype=scalar),
                             c_mat: wp.array(dtype=int), m_x: wp.array(dtype=wp.vec2d),
                             centre: wp.array(dtype=wp.vec2d)) -> wp.float64:
@@ -555,7 +555,7 @@ def build_thermal(scalar, axisym: bool):
             km = wp.float64(props[p_mat[a]][0])
         else:
             km = wp.float64(props[c_mat[seg_cell[a]]][0])
-        r = rs * km + facet_resistance(a, n_sph, pt_next, node_of, seg_cell, p_half, m_x, centre) * ks
+        r = rs * km + facet_resistance(a, n_sph, next, node_of, seg_cell, p_half, m_x, centre) * ks
         if r > wp.float64(0.0):
             return area * ks * km / r
         return wp.float64(0.0)
@@ -566,7 +566,7 @@ def build_thermal(scalar, axisym: bool):
         h_a: wp.array(dtype=int),  # the feature point each facet touches, -1 = none
         h_a2: wp.array(dtype=int),  # the neighbouring segment that takes the facet's overhang, -1 = none
         h_w2: wp.array(dtype=scalar),  # that share of the facet
-        pt_next: wp.array(dtype=int),
+        next: wp.array(dtype=int),
         node_of: wp.array(dtype=int),
         seg_cell: wp.array(dtype=int),
         props: wp.array(dtype=vec2),
@@ -578,7 +578,7 @@ def build_thermal(scalar, axisym: bool):
         centre: wp.array(dtype=wp.vec2d),
         p_x: wp.array(dtype=wp.vec2d),
         # Data out:
-        h_g: wp.array(dtype=vec2),
+        pair_g: wp.array(dtype=vec2),
         facet: wp.array(dtype=vec2),
     ):
         """G_s = A_s / 2 / (d_s / k_s + d_m / k_m): the series conductance of the two half-element layers
@@ -596,17 +596,17 @@ def build_thermal(scalar, axisym: bool):
                 area = wp.float64(p_vol[s]) / (wp.float64(2.0) * wp.float64(p_half[s]))
             else:
                 ks = wp.float64(props[c_mat[seg_cell[s]]][0])
-                area = face_area(m_x[node_of[s - n_sph]], m_x[node_of[pt_next[s] - n_sph]])
-            rs = facet_resistance(s, n_sph, pt_next, node_of, seg_cell, p_half, m_x, centre)
+                area = face_area(m_x[node_of[s - n_sph]], m_x[node_of[next[s] - n_sph]])
+            rs = facet_resistance(s, n_sph, next, node_of, seg_cell, p_half, m_x, centre)
             w2 = wp.float64(h_w2[s])
-            g0 = feature_conductance(a, ks, rs, wp.float64(0.5) * area * (wp.float64(1.0) - w2), n_sph, pt_next,
+            g0 = feature_conductance(a, ks, rs, wp.float64(0.5) * area * (wp.float64(1.0) - w2), n_sph, next,
                                      node_of, seg_cell, props, p_mat, p_half, c_mat, m_x, centre)
             g1 = wp.float64(0.0)
             if h_a2[s] >= 0:
-                g1 = feature_conductance(h_a2[s], ks, rs, wp.float64(0.5) * area * w2, n_sph, pt_next, node_of,
+                g1 = feature_conductance(h_a2[s], ks, rs, wp.float64(0.5) * area * w2, n_sph, next, node_of,
                                          seg_cell, props, p_mat, p_half, c_mat, m_x, centre)
             g = vec2(scalar(g0), scalar(g1))
-        h_g[s] = g
+        pair_g[s] = g
         if s < n_sph:  # the particle's facet: half a spacing towards the feature (0 = none)
             o = vec2()
             if a >= 0:
@@ -614,7 +614,7 @@ def build_thermal(scalar, axisym: bool):
                 if a < n_sph:
                     nu = wp.normalize(p_x[a] - p_x[s])
                 else:
-                    e = m_x[node_of[pt_next[a] - n_sph]] - m_x[node_of[a - n_sph]]
+                    e = m_x[node_of[next[a] - n_sph]] - m_x[node_of[a - n_sph]]
                     nu = wp.normalize(wp.vec2d(-e[1], e[0]))  # into the segment's cell
                 o = vec2(scalar(nu[0]), scalar(nu[1])) * p_half[s]
             facet[s] = o
@@ -623,12 +623,12 @@ def build_thermal(scalar, axisym: bool):
     def contact_gather(
         substep: int,  # -1: once per step (always runs)
         th_clock: wp.array(dtype=wp.float64),
-        pt_scene: wp.array(dtype=int),  # the scene of each contact point in a batch, empty otherwise
+        scene: wp.array(dtype=int),  # the scene of each contact point in a batch, empty otherwise
         grid: wp.uint64,
-        radius: float,
+        r_heat: float,
         sign: scalar,
-        pt_active: wp.array(dtype=int),  # only surface points have facets or are features (find_heat_pairs)
-        pt_x3: wp.array(dtype=wp.vec3),
+        active: wp.array(dtype=int),  # only surface points have facets or are features (find_heat_pairs)
+        x3: wp.array(dtype=wp.vec3),
         h_a: wp.array(dtype=int),
         h_a2: wp.array(dtype=int),
         val: wp.array(dtype=vec2),  # per facet: (towards h_a, towards h_a2)
@@ -638,14 +638,14 @@ def build_thermal(scalar, axisym: bool):
         """out_k = the facet's own val_k (both parts) + sign * the parts of val_s of the facets s that touch
         point k (gathered: no atomics)."""
         k = wp.tid()
-        sc = scene_of(pt_scene, k)
-        if not active(substep, th_clock, sc):
+        sc = scene_of(scene, k)
+        if not substep_runs(substep, th_clock, sc):
             return
         total = val[k][0] + val[k][1]
-        if pt_active[k] == 0:
+        if active[k] == 0:
             out[k] = total
             return
-        q = wp.hash_grid_query(grid, pt_x3[k], radius, sc)  # a batch: its scene's points (kernels/contact.py)
+        q = wp.hash_grid_query(grid, x3[k], r_heat, sc)  # a batch: its scene's points (kernels/contact.py)
         s = int(0)
         while wp.hash_grid_query_next(q, s):
             if h_a[s] == k:
@@ -658,33 +658,33 @@ def build_thermal(scalar, axisym: bool):
     def contact_rate(
         substep: int,
         th_clock: wp.array(dtype=wp.float64),
-        pt_scene: wp.array(dtype=int),
+        scene: wp.array(dtype=int),
         n_sph: int,
         h_a: wp.array(dtype=int),
         h_a2: wp.array(dtype=int),
         seg_cell: wp.array(dtype=int),
-        h_g: wp.array(dtype=vec2),
+        pair_g: wp.array(dtype=vec2),
         p_temp: wp.array(dtype=scalar),
         c_temp: wp.array(dtype=scalar),
         # Data out:
-        h_q: wp.array(dtype=vec2),
+        pair_q: wp.array(dtype=vec2),
     ):
         """Q_s = G_s (T_m - T_s) into the facet's element from each of its features (the feature's element
         loses it), at the substep's start temperatures."""
         s = wp.tid()
-        if not active(substep, th_clock, scene_of(pt_scene, s)):
+        if not substep_runs(substep, th_clock, scene_of(scene, s)):
             return
         a = h_a[s]
         q = vec2()
         if a >= 0:
             ts = element_temp(s, n_sph, seg_cell, p_temp, c_temp)
-            g = h_g[s]
+            g = pair_g[s]
             q0 = g[0] * (element_temp(a, n_sph, seg_cell, p_temp, c_temp) - ts)
             q1 = scalar(0.0)
             if h_a2[s] >= 0:
                 q1 = g[1] * (element_temp(h_a2[s], n_sph, seg_cell, p_temp, c_temp) - ts)
             q = vec2(q0, q1)
-        h_q[s] = q
+        pair_q[s] = q
 
     # -- the substep count ------------------------------------------------------------------
 

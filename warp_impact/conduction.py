@@ -19,6 +19,7 @@ import warp as wp
 from . import geometry
 from .kernels import thermal as kt
 from .scene import SceneError
+from .stages.base import launch
 from .topology import MeshTopology
 
 
@@ -191,27 +192,23 @@ class ConductionStage:
         return dt
 
     def _setup(self, th_clock):
-        """Per mechanical step, at x^n: cell centroids, contact conductances, face conductances, the limits."""
+        """Per mechanical step, at x^n: cell centroids, contact conductances, face conductances, the limits.
+        Kernel arguments are bound by name (stages/base.py) from the element sets, the contact links and the
+        stage's arrays; th_clock is given (rate_matrix runs on its own), and the contact kernels take the
+        particles' and cells' arrays under prefixed names (p_*, c_*, m_*: they read both)."""
         K, a, p, m, c, d = self.KT, self.a, self.p, self.m, self.c, self.device
         if m:
-            wp.launch(K.cell_centroids, m.n_cells, inputs=[m.x, m.cell_start, m.cell_nodes, a.centre], device=d)
+            launch(K.cell_centroids, m.n_cells, m, a, device=d)
         if c:
-            wp.launch(K.contact_conductance, c.n,
-                      inputs=[c.n_sph, c.h_a, c.h_a2, c.h_w2, c.next, c.node_of, c.seg_cell, a.props,
-                              self._of(p, "mat_id"),
-                              self._of(p, "vol_next"), self._of(p, "half_spacing"), self._of(m, "mat_id"),
-                              self._of(m, "x"), a.centre, self._of(p, "x"), a.pair_g, a.facet], device=d)
-            wp.launch(K.contact_gather, c.n, inputs=[-1, th_clock, c.scene, c.grid.id, c.r_heat, self.KT.scalar(1.0), c.active,
-                                                     c.x3, c.h_a, c.h_a2, a.pair_g, a.point_g], device=d)
+            launch(K.contact_conductance, c.n, c, a, device=d, p_mat=self._of(p, "mat_id"),
+                   p_vol=self._of(p, "vol_next"), p_half=self._of(p, "half_spacing"), c_mat=self._of(m, "mat_id"),
+                   m_x=self._of(m, "x"), p_x=self._of(p, "x"))
+            launch(K.contact_gather, c.n, c, device=d, substep=-1, th_clock=th_clock, grid=c.grid.id,
+                   sign=self.KT.scalar(1.0), val=a.pair_g, out=a.point_g)
         if p:
-            wp.launch(K.sph_limit, p.n,
-                      inputs=[p.mat_id, a.props, p.mass, p.h, p.vol_next, p.scene, a.point_g, th_clock],
-                      device=d)
+            launch(K.sph_limit, p.n, p, a, device=d, th_clock=th_clock)
         if m:
-            wp.launch(K.cell_conductance, m.n_cells,
-                      inputs=[m.cell_start, m.cell_nodes, a.corner_nbr, a.corner_opp, m.mat_id, a.props, m.cell_mass,
-                              m.x, a.centre, self._corner_pt, a.point_g, a.corner_g, a.corner_w, a.cell_lsq,
-                              th_clock, m.cell_scene], device=d)
+            launch(K.cell_conductance, m.n_cells, m, a, device=d, corner_pt=self._corner_pt, th_clock=th_clock)
 
     @property
     def _corner_pt(self):
@@ -226,30 +223,23 @@ class ConductionStage:
         start temperatures)."""
         K, a, p, m, c, d = self.KT, self.a, self.p, self.m, self.c, self.device
         if c:
-            wp.launch(K.contact_rate, c.n, inputs=[k, th_clock, c.scene, c.n_sph, c.h_a, c.h_a2, c.seg_cell, a.pair_g,
-                                                   self._of(p, "temp"), self._of(m, "temp"), a.pair_q], device=d)
-            wp.launch(K.contact_gather, c.n, inputs=[k, th_clock, c.scene, c.grid.id, c.r_heat, self.KT.scalar(-1.0), c.active,
-                                                     c.x3, c.h_a, c.h_a2, a.pair_q, a.point_q], device=d)
+            launch(K.contact_rate, c.n, c, a, device=d, substep=k, th_clock=th_clock, p_temp=self._of(p, "temp"),
+                   c_temp=self._of(m, "temp"))
+            launch(K.contact_gather, c.n, c, device=d, substep=k, th_clock=th_clock, grid=c.grid.id,
+                   sign=self.KT.scalar(-1.0), val=a.pair_q, out=a.point_q)
         if p:
-            wp.launch(K.sph_flux, p.n, inputs=[k, p.scene, th_clock, p.mat_id, a.props, p.h, p.x, p.vol, p.vol_next,
-                                               p.bmat, p.nbr, p.count, p.temp, a.point_q, a.facet, a.flux,
-                                               a.self_term, a.grad, a.t_prev], device=d)
-            wp.launch(K.sph_heat, p.n, inputs=[k, p.scene, th_clock, p.mat_id, a.props, p.mass, p.h, p.x, p.vol,
-                                               p.bmat, p.nbr, p.count, p.vol_next, a.flux, a.self_term, a.grad,
-                                               a.t_prev, p_fixed, a.point_q, p.temp, p.energy, p_peak], device=d)
+            launch(K.sph_flux, p.n, p, a, device=d, substep=k, th_clock=th_clock)
+            launch(K.sph_heat, p.n, p, a, device=d, substep=k, th_clock=th_clock, t_fixed=p_fixed, peak_t=p_peak)
         if m:
-            wp.launch(K.cell_gradient, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.cell_start, a.corner_nbr, a.centre,
-                                                          a.cell_lsq, m.temp, a.cell_grad], device=d)
-            wp.launch(K.cell_flux, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.cell_start, a.corner_nbr, a.corner_g,
-                                                      a.corner_w, a.cell_grad, m.temp, self._corner_pt, a.point_q,
-                                                      a.heat], device=d)
-            wp.launch(K.cell_temperature, m.n_cells, inputs=[k, th_clock, m.cell_scene, m.mat_id, a.props, m.cell_mass,
-                                                             a.heat, c_fixed, m.temp, m.energy, c_peak], device=d)
+            launch(K.cell_gradient, m.n_cells, m, a, device=d, substep=k, th_clock=th_clock)
+            launch(K.cell_flux, m.n_cells, m, a, device=d, substep=k, th_clock=th_clock, corner_pt=self._corner_pt)
+            launch(K.cell_temperature, m.n_cells, m, a, device=d, substep=k, th_clock=th_clock, t_fixed=c_fixed,
+                   peak_t=c_peak)
 
     def launch(self, clock):
         a, p, m = self.a, self.p, self.m
         self._setup(a.th_clock)
-        wp.launch(self.KT.substeps, self.n_scenes, inputs=[clock, a.th_clock, self.n_max], device=self.device)
+        launch(self.KT.substeps, self.n_scenes, self, a, device=self.device, clock=clock)
         for k in range(self.n_max):
             self._substep(k, a.th_clock, a.p_fixed, a.c_fixed, p.peak_t if p else None, m.peak_t if m else None)
 
