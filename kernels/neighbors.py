@@ -37,6 +37,8 @@ import math
 
 import warp as wp
 
+from ..stages.base import launch  # the grids' arrays by name (their own attributes), the lists' as given
+
 MODULE = "warp_impact_neighbors"
 wp.set_module_options({"enable_backward": False}, module=MODULE)
 
@@ -144,9 +146,9 @@ def fill_from_cells(
 
 
 @wp.kernel(module=MODULE)
-def to_vec3f(x: wp.array(dtype=wp.vec2d), out: wp.array(dtype=wp.vec3)):
+def to_vec3f(x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    out[i] = wp.vec3(float(x[i][0]), float(x[i][1]), 0.0)
+    x3[i] = wp.vec3(float(x[i][0]), float(x[i][1]), 0.0)
 
 
 @wp.kernel(module=MODULE)
@@ -179,12 +181,12 @@ def to_scene_cells(
     x: wp.array(dtype=wp.vec2d),
     scene: wp.array(dtype=int),
     inv_cell: wp.array(dtype=float),
-    out: wp.array(dtype=wp.vec3),
+    x3: wp.array(dtype=wp.vec3),
 ):
     """A batch's grid coordinates: the centre of the point's cell of its scene's own grid, in unit cells."""
     i = wp.tid()
     inv = inv_cell[scene[i]]
-    out[i] = wp.vec3(wp.floor(float(x[i][0]) * inv) + 0.5, wp.floor(float(x[i][1]) * inv) + 0.5, 0.0)
+    x3[i] = wp.vec3(wp.floor(float(x[i][0]) * inv) + 0.5, wp.floor(float(x[i][1]) * inv) + 0.5, 0.0)
 
 
 @wp.kernel(module=MODULE)
@@ -221,7 +223,7 @@ class CellList:
     def __init__(self, n: int, cell_size: float, device, n_points: int | None = None):
         self.n = n
         self.n_points = m = n_points or n
-        self.inv_cell = 1.0 / cell_size
+        self.inv_cell = wp.float64(1.0 / cell_size)
         size = 1 << max(4, (2 * m - 1).bit_length())  # table of >= 2m buckets
         self.mask = size - 1
         self.keys = wp.zeros(2 * m, dtype=int, device=device)  # radix sort needs 2m
@@ -232,18 +234,13 @@ class CellList:
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
         n, m = self.n, self.n_points
-        wp.launch(cell_keys, m, inputs=[x, wp.float64(self.inv_cell), self.mask, self.keys, self.order], device=dev)
+        launch(cell_keys, m, self, device=dev, x=x)
         wp.utils.radix_sort_pairs(self.keys, self.order, m)
         self.start.zero_()
         self.end.zero_()
-        wp.launch(cell_ranges, m, inputs=[self.keys, m, self.start, self.end], device=dev)
-        wp.launch(
-            fill_from_cells,
-            n,
-            inputs=[x, body, radius, wp.float64(self.inv_cell), self.mask, self.order, self.start, self.end],
-            outputs=[nbr, count, overflow],
-            device=dev,
-        )
+        launch(cell_ranges, m, self, device=dev, n=m)  # the table holds all m points
+        launch(fill_from_cells, n, self, device=dev, x=x, body=body, radius=radius, nbr=nbr, count=count,
+               overflow=overflow)
 
 
 def auto_dims(n: int) -> int:
@@ -265,15 +262,10 @@ class HashGridList:
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
-        wp.launch(to_vec3f, self.n_points, inputs=[x, self.x3], device=dev)
+        launch(to_vec3f, self.n_points, self, device=dev, x=x)
         self.grid.build(self.x3, self.cell)
-        wp.launch(
-            fill_from_hashgrid,
-            self.n,
-            inputs=[self.grid.id, x, self.x3, body, radius, float(self.cell)],
-            outputs=[nbr, count, overflow],
-            device=dev,
-        )
+        launch(fill_from_hashgrid, self.n, self, device=dev, grid=self.grid.id, query_radius=float(self.cell), x=x,
+               body=body, radius=radius, nbr=nbr, count=count, overflow=overflow)
 
 
 class GroupedHashGridList:
@@ -294,11 +286,10 @@ class GroupedHashGridList:
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
-        wp.launch(to_scene_cells, self.n, inputs=[x, self.scene, self.inv_cell, self.x3], device=dev)
+        launch(to_scene_cells, self.n, self, device=dev, x=x)
         self.grid.build(self.x3, 1.0, groups=self.scene)
-        wp.launch(fill_from_grouped_hashgrid, self.n,
-                  inputs=[self.grid.id, x, self.x3, body, radius, self.scene], outputs=[nbr, count, overflow],
-                  device=dev)
+        launch(fill_from_grouped_hashgrid, self.n, self, device=dev, grid=self.grid.id, x=x, body=body,
+               radius=radius, nbr=nbr, count=count, overflow=overflow)
 
 
 @wp.kernel(module=MODULE)
@@ -383,12 +374,10 @@ class GroupedCellList:
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev, n = x.device, self.n
-        wp.launch(grouped_cell_keys, n, inputs=[x, self.scene, self.inv_cell, self.mask, self.base, self.keys,
-                                                self.order], device=dev)
+        launch(grouped_cell_keys, n, self, device=dev, x=x)
         wp.utils.radix_sort_pairs(self.keys, self.order, n)
         self.start.zero_()
         self.end.zero_()
-        wp.launch(cell_ranges, n, inputs=[self.keys, n, self.start, self.end], device=dev)
-        wp.launch(fill_from_grouped_cells, n,
-                  inputs=[x, body, radius, self.scene, self.inv_cell, self.mask, self.base, self.order, self.start,
-                          self.end], outputs=[nbr, count, overflow], device=dev)
+        launch(cell_ranges, n, self, device=dev)
+        launch(fill_from_grouped_cells, n, self, device=dev, x=x, body=body, radius=radius, nbr=nbr, count=count,
+               overflow=overflow)
