@@ -15,56 +15,51 @@ from warp_impact.conduction import _cell_centroids
 from warp_impact.kernels import sph as ks
 from warp_impact.kernels import thermal as kt
 from warp_impact.physics import features
-from warp_impact.scene import SceneError, parse_scene_text
+from warp_impact.scene import SceneError
 from warp_impact.solver import Solver
+
+import warp_impact as wi
+from sph_scenes import ELASTIC, rect
 
 DX = 1e-6
 RHO, CP, K = 7800.0, 500.0, 4.7e4
 ALPHA = K / (RHO * CP)
 T0, TS = 300.0, 1300.0
 
-SCENE = """
-[scene]
-name = "conduction"
-geometry = "{geometry}"
-end_time = 1e-8
-precision = "{precision}"
-device = "cpu"
-[physics]
-thermal = {thermal}
-contact = "off"
-[numerics]
-conduction_substeps = {substeps}
-[[material]]
-name = "hot"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
-strength = {{ type = "elastic" }}
-thermal = {{ specific_heat = 500.0, conductivity = {k} }}
-[[body]]
-name = "b"
-material = "hot"
-method = "{method}"
-shape = {{ type = "rectangle", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}
-spacing = {dx}
-temperature = 300.0
-"""
-
-FIXED_END = """
-[[boundary]]
-type = "fixed"
-body = "b"
-region = { type = "rectangle", origin = [-1.0, -1.0], size = [1.0, 2.0] }
-temperature = 1300.0
-"""
+HOT = dict(density=RHO, shear_modulus=80.0e9, eos={"type": "linear", "bulk_modulus": 160.0e9})
 
 
-def scene(method, geometry="plane_strain", origin=(0.0, 0.0), size=(12 * DX, 10 * DX), k=K, substeps=8,
-          thermal="true", precision="float64", extra=""):
-    text = SCENE.format(geometry=geometry, precision=precision, thermal=thermal, substeps=substeps, k=k,
-                        method=method, ox=origin[0], oy=origin[1], lx=size[0], ly=size[1], dx=DX)
-    return parse_scene_text(text + extra, "<conduction test>")
+def builder(method, geometry="plane_strain", origin=(0.0, 0.0), size=(12 * DX, 10 * DX), k=K, substeps=8,
+            thermal=True, precision="float64", contact="off", strength=None, yield_stress=None, **body):
+    """A warp_impact.Scene of one body "b" of material "hot" at rest at T0 (elastic, or perfectly plastic with
+    yield_stress); strength: [physics] strength (the default when None); body: more [[body]] keys (velocity,
+    mesh, temperature)."""
+    s = wi.Scene("conduction", geometry=geometry, end_time=1e-8, precision=precision, device="cpu")
+    s.physics(thermal=thermal, contact=contact, **({} if strength is None else {"strength": strength}))
+    s.numerics(conduction_substeps=substeps)
+    s.material("hot", **HOT, thermal={"specific_heat": CP, "conductivity": k},
+               strength=ELASTIC if yield_stress is None else {"type": "perfectly_plastic",
+                                                              "yield_stress": yield_stress})
+    s.body("b", **{"material": "hot", "method": method, "shape": rect(*origin, *size), "spacing": DX,
+                   "temperature": T0, **body})
+    return s
+
+
+def fixed_end(s, origin=(-1.0, -1.0), size=(1.0, 2.0), **keys):
+    """s with a fixed boundary holding the elements of body "b" in a rectangle at TS (by default all at x < 0)."""
+    return s.boundary("fixed", body="b", region=rect(*origin, *size), temperature=TS, **keys)
+
+
+def with_initial(s, core_body="b"):
+    """s with two [[initial]] regions of body "b": a disk at 900 K, then a square "core" (of core_body) at
+    1200 K inside it."""
+    s.initial("b", region={"type": "disk", "center": [6e-6, 5e-6], "radius": 3e-6}, temperature=900.0)
+    return s.initial(core_body, name="core", region=rect(5e-6, 4e-6, 2e-6, 2e-6), temperature=1200.0)
+
+
+def scene(*args, **kw):
+    """The resolved scene of :func:`builder`."""
+    return builder(*args, **kw).resolved()
 
 
 def elements(s):
@@ -85,8 +80,8 @@ def set_temperature(s, values):
 
 def strip(method, substeps=8, geometry="plane_strain"):
     """A 1D-like strip: particle / cell centres at x = -3 dx .. 60 dx; those at x <= 0 held at TS."""
-    return scene(method, geometry, origin=(-3.5 * DX, 0.0), size=(64 * DX, 4 * DX), substeps=substeps,
-                 extra=FIXED_END)
+    return fixed_end(builder(method, geometry, origin=(-3.5 * DX, 0.0), size=(64 * DX, 4 * DX),
+                             substeps=substeps)).resolved()
 
 
 def erf_error(s):
@@ -199,7 +194,7 @@ def test_subcycling_keeps_the_mechanical_step(device):
         s.advance_to(t_end)
         assert s.graph is not None  # the step with its conduction substeps was captured
         runs[n] = (s.steps(), s.p.temp.numpy().copy())
-    mech = Solver(scene("sph", origin=(-3.5 * DX, 0.0), size=(64 * DX, 4 * DX), thermal="false"), device)
+    mech = Solver(scene("sph", origin=(-3.5 * DX, 0.0), size=(64 * DX, 4 * DX), thermal=False), device)
     mech.prime()
     mech.advance_to(t_end)
     assert runs[8][0] == mech.steps()
@@ -219,7 +214,7 @@ def test_no_conduction_stage_without_conduction(monkeypatch, device):
 
     runs = {}
     for thermal, k in (("false", K), ("true", 0.0), ("true", K)):
-        sc = scene("sph", thermal=thermal, k=k, extra="velocity = [50.0, 0.0]\n")  # a key of the [[body]] table
+        sc = scene("sph", thermal=thermal == "true", k=k, velocity=[50.0, 0.0])
         s = Solver(sc, device, use_graph=False)
         launched.clear()
         monkeypatch.setattr(wp, "launch", spy)
@@ -240,25 +235,20 @@ def test_no_conduction_stage_without_conduction(monkeypatch, device):
 
 def test_fixed_boundary_refusals():
     with pytest.raises(SceneError, match="region"):  # holds no particle
-        Solver(scene("sph", extra=FIXED_END.replace("origin = [-1.0, -1.0]", "origin = [-1.0, 5.0]")), "cpu")
+        Solver(fixed_end(builder("sph"), origin=(-1.0, 5.0)).resolved(), "cpu")
     # refused on load, before any kernel is built
     with pytest.raises(SceneError, match=r'\[\[boundary\]\] .*key "velocity": .*not available yet'):
-        scene("sph", extra=FIXED_END + "velocity = [0.0, 0.0]\n")
+        fixed_end(builder("sph"), velocity=[0.0, 0.0]).resolved()
     with pytest.raises(SceneError, match=r'\[\[boundary\]\] .*key "temperature": .*needs heat conduction'):
-        scene("sph", k=0.0, extra=FIXED_END)
+        fixed_end(builder("sph", k=0.0)).resolved()
     with pytest.raises(SceneError, match="conduction_substeps"):
         scene("sph", substeps=0)
 
 
-def collision(method, strength, device, numerics=""):
-    """Two halves of a block driven into each other at +-500 m/s (a test-only initial velocity field), k = 0."""
-    text = SCENE.format(geometry="plane_strain", precision="float64", thermal="true", substeps=8, k=0.0,
-                        method=method, ox=-10 * DX, oy=0.0, lx=20 * DX, ly=6 * DX, dx=DX)
-    text = text.replace('contact = "off"', f'contact = "off"\nstrength = {strength}')
-    text = text.replace("conduction_substeps = 8", "conduction_substeps = 8\n" + numerics)
-    text = text.replace('strength = { type = "elastic" }',
-                        'strength = { type = "perfectly_plastic", yield_stress = 1e9 }')
-    s = Solver(parse_scene_text(text, "<collision>"), device)
+def collision(method, strength, device, numerics=None):
+    """Two halves of a block driven into each other at +-500 m/s (a test-only initial velocity field), k = 0;
+    strength: [physics] strength; numerics: more [numerics] keys."""
+    s = Solver(collision_scene(method, strength, numerics).resolved(), device)
     sset = s.p or s.mesh
     v, x = sset.v.numpy(), sset.x.numpy()
     v[:, 0] = -np.sign(x[:, 0]) * 500.0
@@ -270,6 +260,11 @@ def collision(method, strength, device, numerics=""):
     return s, sset, mass, e0
 
 
+def collision_scene(method, strength, numerics=None):
+    s = builder(method, origin=(-10 * DX, 0.0), size=(20 * DX, 6 * DX), k=0.0, strength=strength, yield_stress=1e9)
+    return s.numerics(**(numerics or {}))
+
+
 @pytest.mark.parametrize("method", ["sph", "wilkins"])
 def test_viscous_work_becomes_heat(method, device):
     """Hydrodynamic collision (no strength, so no plastic work): the heat sum m cp (T - T0) equals the
@@ -277,7 +272,7 @@ def test_viscous_work_becomes_heat(method, device):
     reversible work of the linear EOS (and, in cells, less the hourglass stiffness's stored energy), within
     0.5 % (measured 0.07 % SPH, 0.09 % cells; the Wilkins cells
     heated with q^n instead of the (q^n + q^(n-1)) / 2 of their energy update gave 13 % too much)."""
-    s, sset, m, e0 = collision(method, "false", device)
+    s, sset, m, e0 = collision(method, False, device)
     rho = m / sset.vol.numpy()
     e_rev = 160e9 * (np.log(rho / RHO) / RHO + 1 / rho - 1 / RHO)
     heat = (m * CP * (sset.temp.numpy() - T0)).sum()
@@ -288,10 +283,13 @@ def test_viscous_work_becomes_heat(method, device):
     assert heat == pytest.approx(irreversible, rel=5e-3)
 
 
+NO_VISCOSITY = dict(mesh_viscosity={"linear": 0.0, "quadratic": 0.0}, hourglass=0.0, hourglass_stiffness=0.0,
+                    subzonal_pressure=0.0)
+
+
 def test_wilkins_heating_is_taylor_quinney_plastic_work(device):
     """Cells, conduction off, viscosity and hourglass off: each cell's T - T0 = eta w_p / cp to round-off."""
-    s, sset, m, _ = collision("wilkins", "true", device, "mesh_viscosity = { linear = 0.0, quadratic = 0.0 }\n"
-                                                 "hourglass = 0.0\nhourglass_stiffness = 0.0\nsubzonal_pressure = 0.0")
+    s, sset, m, _ = collision("wilkins", True, device, NO_VISCOSITY)
     w_p = sset.w_plastic.numpy()
     assert w_p.max() > 1e3  # J/kg: the collision plane has yielded
     assert np.allclose(sset.temp.numpy() - T0, 0.9 * w_p / CP, rtol=1e-12, atol=1e-9)
@@ -314,24 +312,11 @@ def test_gaussian_float32_cells(device):
     assert (cap * temp.numpy()).sum() == pytest.approx(heat0, rel=1e-6)
 
 
-INITIAL = """
-[[initial]]
-body = "b"
-region = { type = "disk", center = [6e-6, 5e-6], radius = 3e-6 }
-temperature = 900.0
-[[initial]]
-name = "core"
-body = "b"
-region = { type = "rectangle", origin = [5e-6, 4e-6], size = [2e-6, 2e-6] }
-temperature = 1200.0
-"""
-
-
 @pytest.mark.parametrize("method", ["sph", "wilkins"])
 def test_initial_temperature_regions(method, device):
     """[[initial]] regions set the starting temperature of the elements inside (later entries win, a fixed
     boundary wins over them); the heat they add is reported from the body's temperature."""
-    s = Solver(scene(method, extra=INITIAL), device)
+    s = Solver(with_initial(builder(method)).resolved(), device)
     x, temp, cap = elements(s)
     r = np.hypot(x[:, 0] - 6e-6, x[:, 1] - 5e-6)
     core = (np.abs(x[:, 0] - 6e-6) <= 1e-6) & (np.abs(x[:, 1] - 5e-6) <= 1e-6)
@@ -340,15 +325,13 @@ def test_initial_temperature_regions(method, device):
     assert np.array_equal(temp.numpy(), want)
     s.prime()
     assert s.body_totals()[0][ks.TOT_HEAT] == pytest.approx((cap * (want - T0)).sum(), rel=1e-12)
-    held = scene(method, extra=INITIAL + FIXED_END.replace("origin = [-1.0, -1.0], size = [1.0, 2.0]",
-                                                              "origin = [5.5e-6, -1.0], size = [1.0, 2.0]"))
+    held = fixed_end(with_initial(builder(method)), origin=(5.5e-6, -1.0)).resolved()
     x, temp, _ = elements(Solver(held, device))
     assert np.array_equal(temp.numpy(), np.where(x[:, 0] >= 5.5e-6, TS, want))
     with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "temperature": .*temperature field'):
-        scene(method, thermal="false", extra=INITIAL)
+        with_initial(builder(method, thermal=False)).resolved()
     with pytest.raises(SceneError, match=r'\[\[initial\]\] "core": key "body"'):
-        scene(method, extra=INITIAL.replace('body = "b"\nregion = { type = "rect',
-                                            'body = "x"\nregion = { type = "rect'))
+        with_initial(builder(method), core_body="x").resolved()
 
 
 def test_hot_band_scenario(device):
@@ -367,27 +350,18 @@ def test_hot_band_scenario(device):
     assert s.conduction is not None and temp.numpy().max() < 1300.0
 
 
+def two_bodies(method):
+    """Body "b" at 900 K beside a body "c" at T0 of the same material, in an adiabatic contact."""
+    s = builder(method, contact="on", temperature=900.0)
+    s.body("c", material="hot", method=method, shape=rect(12e-6, 0.0, 12e-6, 10e-6), spacing=1e-6, temperature=T0)
+    return s.contact(["b", "c"], heat="none")
+
+
 @pytest.mark.parametrize("method", ["sph", "wilkins"])
 def test_no_heat_across_bodies(method, device):
     """Two touching bodies in an adiabatic contact (heat = "none"), one hot: conduction stays within each body,
     and each body keeps its heat to round-off (tests/test_contact_heat.py: the perfect contact)."""
-    other = f"""
-[[body]]
-name = "c"
-material = "hot"
-method = "{method}"
-shape = {{ type = "rectangle", origin = [12e-6, 0.0], size = [12e-6, 10e-6] }}
-spacing = 1e-6
-temperature = 300.0
-[[contact]]
-bodies = ["b", "c"]
-heat = "none"
-"""
-    sc = parse_scene_text(SCENE.format(geometry="plane_strain", precision="float64", thermal="true", substeps=8,
-                                       k=K, method=method, ox=0.0, oy=0.0, lx=12 * DX, ly=10 * DX, dx=DX)
-                          .replace('contact = "off"', 'contact = "on"').replace("temperature = 300.0",
-                                                                                "temperature = 900.0") + other,
-                          "<two bodies>")
+    sc = two_bodies(method).resolved()
     s = Solver(sc, device)
     assert s.contact is not None and s.conduction is not None
     body = (s.p.body if s.p else s.mesh.cell_body).numpy()
@@ -413,7 +387,7 @@ def test_cells_on_skewed_meshes(kind, device):
     symmetric part and is stable with the step the solver uses (|lambda| dt < 2)."""
     sigma0 = 3.0 * DX
     half = 7 * sigma0
-    s = Solver(scene("wilkins", origin=(-half, -half), size=(2 * half, 2 * half), extra=f'mesh = "{kind}"\n'),
+    s = Solver(scene("wilkins", origin=(-half, -half), size=(2 * half, 2 * half), mesh=kind),
                device)
     x, temp, cap = elements(s)
     r2 = (x**2).sum(axis=1)
@@ -426,7 +400,7 @@ def test_cells_on_skewed_meshes(kind, device):
     assert np.abs(temp.numpy() - exact).max() < 0.01 * 500.0
     assert (cap * temp.numpy()).sum() == pytest.approx(heat0, rel=1e-13)
 
-    s = Solver(scene("wilkins", extra=f'mesh = "{kind}"\n'), device)
+    s = Solver(scene("wilkins", mesh=kind), device)
     s.prime()
     a = s.conduction.rate_matrix()
     _, _, cap = elements(s)

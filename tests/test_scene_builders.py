@@ -1,5 +1,5 @@
 """The test scene builders (tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py, test_metrics.py,
-test_contact_heat.py) build, through warp_impact.Scene, exactly the scenes of the TOML text templates they
+test_contact_heat.py, test_conduction.py) build, through warp_impact.Scene, exactly the scenes of the TOML text templates they
 replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py) and its
 builder resolve to equal frozen scenes, field by field, over the parameters the tests use."""
 
@@ -12,7 +12,7 @@ import contact_scenes as cs
 import sph_scenes as ss
 from test_contact_heat import impact
 from test_metrics import copper_pair
-from warp_impact.scene import parse_scene_text
+from warp_impact.scene import SceneError, parse_scene_text
 
 
 def same(built, text):
@@ -325,3 +325,168 @@ def test_viscous_block_is_the_template(precision):
     text = text.replace("bulk_modulus = 160.0e9", "bulk_modulus = 1.0").replace("shear_modulus = 80.0e9",
                                                                                  "shear_modulus = 0.0")
     assert same(visc_scene(precision), text.replace("strength = true", "strength = false"))
+
+
+# ---------------------------------------------------------------- tests/test_conduction.py (retired templates)
+
+COND_SCENE = """
+[scene]
+name = "conduction"
+geometry = "{geometry}"
+end_time = 1e-8
+precision = "{precision}"
+device = "cpu"
+[physics]
+thermal = {thermal}
+contact = "off"
+[numerics]
+conduction_substeps = {substeps}
+[[material]]
+name = "hot"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
+strength = {{ type = "elastic" }}
+thermal = {{ specific_heat = 500.0, conductivity = {k} }}
+[[body]]
+name = "b"
+material = "hot"
+method = "{method}"
+shape = {{ type = "rectangle", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}
+spacing = {dx}
+temperature = 300.0
+"""
+
+COND_FIXED_END = """
+[[boundary]]
+type = "fixed"
+body = "b"
+region = { type = "rectangle", origin = [-1.0, -1.0], size = [1.0, 2.0] }
+temperature = 1300.0
+"""
+
+COND_INITIAL = """
+[[initial]]
+body = "b"
+region = { type = "disk", center = [6e-6, 5e-6], radius = 3e-6 }
+temperature = 900.0
+[[initial]]
+name = "core"
+body = "b"
+region = { type = "rectangle", origin = [5e-6, 4e-6], size = [2e-6, 2e-6] }
+temperature = 1200.0
+"""
+
+COND_OTHER = """
+[[body]]
+name = "c"
+material = "hot"
+method = "{method}"
+shape = {{ type = "rectangle", origin = [12e-6, 0.0], size = [12e-6, 10e-6] }}
+spacing = 1e-6
+temperature = 300.0
+[[contact]]
+bodies = ["b", "c"]
+heat = "none"
+"""
+
+
+def cond_text(method, geometry="plane_strain", origin=(0.0, 0.0), size=None, k=4.7e4, substeps=8,
+              thermal="true", precision="float64", extra=""):
+    """The old tests/test_conduction.py scene(...)'s text (size None: 12 x 10 spacings)."""
+    import test_conduction as tc
+
+    size = size or (12 * tc.DX, 10 * tc.DX)
+    return COND_SCENE.format(geometry=geometry, precision=precision, thermal=thermal, substeps=substeps, k=k,
+                             method=method, ox=origin[0], oy=origin[1], lx=size[0], ly=size[1], dx=tc.DX) + extra
+
+
+def cond_cases():
+    """(builder, template text) of each scene tests/test_conduction.py builds."""
+    import test_conduction as tc
+
+    dx, b = tc.DX, tc.builder
+    strip = dict(origin=(-3.5 * dx, 0.0), size=(64 * dx, 4 * dx))
+    cases = []
+    for method in ("sph", "wilkins"):
+        for geometry in ("plane_strain", "axisymmetric"):
+            for n in (8, 1):
+                cases.append((tc.fixed_end(b(method, geometry, substeps=n, **strip)),
+                              cond_text(method, geometry, substeps=n, extra=COND_FIXED_END, **strip)))
+            half = (3.0 if geometry == "plane_strain" else 5.0) * dx * 7
+            box = dict(origin=(-half, -half), size=(2 * half, 2 * half)) if geometry == "plane_strain" else \
+                dict(origin=(-half, 0.0), size=(2 * half, half))
+            cases += [(b(method, geometry, **box), cond_text(method, geometry, **box)),
+                      (b(method, geometry), cond_text(method, geometry))]
+        cases += [
+            (tc.with_initial(b(method)), cond_text(method, extra=COND_INITIAL)),
+            (tc.fixed_end(tc.with_initial(b(method)), origin=(5.5e-6, -1.0)),
+             cond_text(method, extra=COND_INITIAL + COND_FIXED_END.replace(
+                 "origin = [-1.0, -1.0], size = [1.0, 2.0]", "origin = [5.5e-6, -1.0], size = [1.0, 2.0]"))),
+            (tc.two_bodies(method), cond_text(method).replace('contact = "off"', 'contact = "on"')
+             .replace("temperature = 300.0", "temperature = 900.0") + COND_OTHER.format(method=method)),
+        ]
+    half = 21 * dx
+    gauss = dict(origin=(-half, -half), size=(2 * half, 2 * half))
+    cases += [(b("sph", size=(16 * dx, 16 * dx)), cond_text("sph", size=(16 * dx, 16 * dx))),
+              (b("sph", thermal=False, **strip), cond_text("sph", thermal="false", **strip)),
+              (b("wilkins", precision="float32", **gauss), cond_text("wilkins", precision="float32", **gauss)),
+              (tc.fixed_end(b("sph"), origin=(-1.0, 5.0)),
+               cond_text("sph", extra=COND_FIXED_END.replace("origin = [-1.0, -1.0]", "origin = [-1.0, 5.0]")))]
+    for thermal, k in (("false", tc.K), ("true", 0.0), ("true", tc.K)):
+        cases.append((b("sph", thermal=thermal == "true", k=k, velocity=[50.0, 0.0]),
+                      cond_text("sph", thermal=thermal, k=k, extra="velocity = [50.0, 0.0]\n")))
+    for kind in ("triangle", "polygon"):
+        cases += [(b("wilkins", mesh=kind, **gauss), cond_text("wilkins", extra=f'mesh = "{kind}"\n', **gauss)),
+                  (b("wilkins", mesh=kind), cond_text("wilkins", extra=f'mesh = "{kind}"\n'))]
+    return cases
+
+
+@pytest.mark.parametrize("case", range(len(cond_cases())))
+def test_conduction_scene_is_the_template(case):
+    built, text = cond_cases()[case]
+    assert same(built, text)
+
+
+def collision_text(method, strength, numerics=""):
+    """The old tests/test_conduction.py collision(...): the conduction template's text, edited."""
+    text = cond_text(method, origin=(-10 * 1e-6, 0.0), size=(20 * 1e-6, 6 * 1e-6), k=0.0)
+    text = text.replace('contact = "off"', f'contact = "off"\nstrength = {strength}')
+    text = text.replace("conduction_substeps = 8", "conduction_substeps = 8\n" + numerics)
+    return text.replace('strength = { type = "elastic" }',
+                        'strength = { type = "perfectly_plastic", yield_stress = 1e9 }')
+
+
+@pytest.mark.parametrize("method,strength,numerics", [
+    ("sph", False, None), ("wilkins", False, None), ("wilkins", True, "NO_VISCOSITY")])
+def test_conduction_collision_is_the_template(method, strength, numerics):
+    import test_conduction as tc
+
+    text_numerics = ("mesh_viscosity = { linear = 0.0, quadratic = 0.0 }\n"
+                     "hourglass = 0.0\nhourglass_stiffness = 0.0\nsubzonal_pressure = 0.0") if numerics else ""
+    built = tc.collision_scene(method, strength, tc.NO_VISCOSITY if numerics else None)
+    assert same(built, collision_text(method, "true" if strength else "false", text_numerics))
+
+
+def same_error(built, text):
+    """The builder's scene and the template's refused with the same message (but for the source)."""
+    with pytest.raises(SceneError) as old:
+        parse_scene_text(text, "<template>")
+    with pytest.raises(SceneError) as new:
+        built.resolved()
+    assert str(new.value).replace(built.source, "<template>") == str(old.value)
+    return True
+
+
+def test_conduction_refusals_are_the_template_refusals():
+    import test_conduction as tc
+
+    b = tc.builder
+    assert same_error(tc.fixed_end(b("sph"), velocity=[0.0, 0.0]),
+                      cond_text("sph", extra=COND_FIXED_END + "velocity = [0.0, 0.0]\n"))
+    assert same_error(tc.fixed_end(b("sph", k=0.0)), cond_text("sph", k=0.0, extra=COND_FIXED_END))
+    assert same_error(b("sph", substeps=0), cond_text("sph", substeps=0))
+    assert same_error(tc.with_initial(b("sph", thermal=False)), cond_text("sph", thermal="false", extra=COND_INITIAL))
+    assert same_error(tc.with_initial(b("wilkins"), core_body="x"),
+                      cond_text("wilkins", extra=COND_INITIAL.replace('body = "b"\nregion = { type = "rect',
+                                                                      'body = "x"\nregion = { type = "rect')))
