@@ -166,8 +166,8 @@ def test_bodies_in_contact_with_heat_batch_bit_for_bit(methods):
         assert b.temp.numpy()[(s.mesh.cell_body if s.mesh else s.p.body).numpy() == 1].max() > chs.T2 + 1.0
 
 
-MIX = ['{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
-       '{ components = ["copper", "tungsten"], volume_fractions = [0.7, 0.3], rule = "additive_hugoniot" }']
+MIX = [{"components": ["copper", "tungsten"], "volume_fractions": [0.5, 0.5], "rule": "equilibrium"},
+       {"components": ["copper", "tungsten"], "volume_fractions": [0.7, 0.3], "rule": "additive_hugoniot"}]
 
 
 @pytest.mark.parametrize("method", ["sph", "wilkins"])
@@ -177,10 +177,7 @@ def test_mixture_bodies_of_other_sizes_batch_bit_for_bit(method):
     import test_mixture as tm
 
     scs = [tm.scene(MIX[0], method=method, end_time=1.5e-7),
-           parse_scene_text(tm.SCENE.format(mixture=MIX[1], body_material="mix", method=method,
-                                            geometry="plane_strain", end_time=2e-7, materials=tm.LIB)
-                            .replace("size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]")
-                            .replace("velocity = [-300.0, 0.0]", "velocity = [-500.0, 0.0]"), "<test>")]
+           tm.scene(MIX[1], method=method, end_time=2e-7, size=(3.0e-3, 1.0e-3), velocity=(-500.0, 0.0))]
     solvers = assert_batch_reproduces(scs, [[0.5e-7, 1.5e-7], [2e-7]])
     assert all(s.mixture_stats()["max_iterations"] > 0 for s in solvers)  # the Newton solves did run
 
@@ -223,9 +220,7 @@ def effect_batches():
     local steps, mixture bodies (SPH, Wilkins), each two scenes of other values (sizes, speeds, temperatures)."""
     import test_mixture as tm
 
-    mix2 = parse_scene_text(tm.SCENE.format(mixture=MIX[1], body_material="mix", method="wilkins",
-                                            geometry="plane_strain", end_time=2e-7, materials=tm.LIB)
-                            .replace("size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]"), "<test>")
+    mix2 = tm.scene(MIX[1], method="wilkins", end_time=2e-7, size=(3.0e-3, 1.0e-3))
     return {
         "contact_heat": [with_output(moving_pair("sph", "wilkins", 10, 1300.0), 1e-9, 0.5e-9, 1e-9),
                          with_output(moving_pair("sph", "wilkins", 14, 900.0, vb=-70.0), 0.8e-9, 0.4e-9, 0.8e-9)],

@@ -10,7 +10,9 @@ import warp as wp
 
 from warp_impact import mixture as mx
 from warp_impact.kernels import constitutive as cc
-from warp_impact.scene import SceneError, load_scene, parse_scene_text
+import warp_impact as wi
+from sph_scenes import ELASTIC, rect
+from warp_impact.scene import SceneError, load_scene
 from warp_impact.solver import Solver
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -18,44 +20,35 @@ _spec = importlib.util.spec_from_file_location("mixture_hugoniot", ROOT / "tools
 mh = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(mh)
 
-LIB = '[[material]]\nlibrary = "copper_ofhc"\nname = "copper"\n[[material]]\nlibrary = "tungsten"\n'
-SCENE = """
-[scene]
-name = "mix"
-geometry = "{geometry}"
-end_time = {end_time}
-precision = "float64"
-device = "cpu"
-[physics]
-strength = true
-thermal = true
-[output]
-dir = "out/test_mixture"
-{materials}
-[[material]]
-name = "mix"
-mixture = {mixture}
-[[body]]
-name = "b"
-material = "{body_material}"
-method = "{method}"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [2.0e-3, 1.0e-3] }}
-spacing = 0.25e-3
-velocity = [-300.0, 0.0]
-temperature = 600.0
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+LIB = [dict(library="copper_ofhc", name="copper"), dict(library="tungsten")]  # [[material]] tables
 
 
-def scene(mixture, body_material="mix", method="sph", geometry="plane_strain", end_time=4e-7, materials=LIB):
-    return parse_scene_text(SCENE.format(mixture=mixture, body_material=body_material, method=method,
-                                         geometry=geometry, end_time=end_time, materials=materials), "<test>")
+def builder(mixture, body_material="mix", method="sph", geometry="plane_strain", end_time=4e-7, materials=LIB,
+            thermal=True, size=(2.0e-3, 1.0e-3), velocity=(-300.0, 0.0)):
+    """A warp_impact.Scene: body "b" of body_material (at 600 K, moving at velocity) on a rigid wall at x = 0;
+    materials: [[material]] tables (dicts) before the material "mix" of the given mixture table (a dict)."""
+    s = wi.Scene("mix", geometry=geometry, end_time=end_time, precision="float64", device="cpu")
+    s.physics(strength=True, thermal=thermal)
+    s.output(dir="out/test_mixture")
+    for m in materials:
+        s.material(**m)
+    s.material("mix", mixture=mixture)
+    s.body("b", material=body_material, method=method, shape=rect(0.0, 0.0, *size), spacing=0.25e-3,
+           velocity=velocity, temperature=600.0)
+    return s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
 
 
-CU_W = '{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }'
+def scene(*args, **kw):
+    """The resolved scene of :func:`builder`."""
+    return builder(*args, **kw).resolved()
+
+
+def mixture(components, rule="equilibrium", **fractions):
+    """A mixture table: components, rule and the fractions (volume_fractions or mass_fractions) by name."""
+    return {"components": list(components), **fractions, **({} if rule is None else {"rule": rule})}
+
+
+CU_W = mixture(["copper", "tungsten"], volume_fractions=[0.5, 0.5])
 
 
 # ------------------------------------------------------------------------------------------------ scene
@@ -67,8 +60,7 @@ def test_mixture_density_and_fractions_from_either_kind():
     assert m.density == 0.5 * 8960.0 + 0.5 * 19300.0
     y = m.mixture.mass_fractions
     assert y[0] == pytest.approx(0.5 * 8960.0 / m.density, rel=1e-15) and sum(y) == pytest.approx(1.0, abs=1e-15)
-    m2 = scene(f'{{ components = ["copper", "tungsten"], mass_fractions = [{y[0]!r}, {y[1]!r}], '
-               'rule = "equilibrium" }').material("mix")
+    m2 = scene(mixture(["copper", "tungsten"], mass_fractions=[y[0], y[1]])).material("mix")
     assert m2.density == pytest.approx(m.density, rel=1e-14)
     assert m2.mixture.volume_fractions == pytest.approx(m.mixture.volume_fractions, rel=1e-14)
     # Hill's G lies between Reuss and Voigt; c = sum Y c_k
@@ -77,46 +69,41 @@ def test_mixture_density_and_fractions_from_either_kind():
     assert m.thermal.specific_heat == pytest.approx(y[0] * 383.0 + y[1] * 134.0, rel=1e-15)
 
 
+CU_W_RULE = dict(components=["copper", "tungsten"], rule="equilibrium")
+
+
 @pytest.mark.parametrize("mixture, override, message", [
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.4], rule = "equilibrium" }', None,
-     "summing to 1"),
-    ('{ components = ["copper", "iron"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }', None,
+    (dict(CU_W_RULE, volume_fractions=[0.5, 0.4]), None, "summing to 1"),
+    (dict(CU_W_RULE, components=["copper", "iron"], volume_fractions=[0.5, 0.5]), None,
      "not mixtures: copper, tungsten"),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], mass_fractions = [0.5, 0.5], '
-     'rule = "equilibrium" }', None, "not both"),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5] }', None, 'missing key "mixture.rule"'),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [1.0], rule = "equilibrium" }', None,
-     "2 fractions"),
-    ('{ components = ["copper", "copper"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }', None,
-     "distinct"),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
-     "material.mix.density=9000", 'no "density" in a mixture'),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "additive_hugoniot" }',
-     'material.tungsten.eos={type="linear", bulk_modulus=3e11}', "mie_gruneisen"),
-    ('{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
-     'material.copper.thermal.specific_heat=-1', "positive"),
+    (dict(CU_W_RULE, volume_fractions=[0.5, 0.5], mass_fractions=[0.5, 0.5]), None, "not both"),
+    ({"components": ["copper", "tungsten"], "volume_fractions": [0.5, 0.5]}, None, 'missing key "mixture.rule"'),
+    (dict(CU_W_RULE, volume_fractions=[1.0]), None, "2 fractions"),
+    (dict(CU_W_RULE, components=["copper", "copper"], volume_fractions=[0.5, 0.5]), None, "distinct"),
+    (CU_W, "material.mix.density=9000", 'no "density" in a mixture'),
+    (dict(CU_W, rule="additive_hugoniot"), 'material.tungsten.eos={type="linear", bulk_modulus=3e11}',
+     "mie_gruneisen"),
+    (CU_W, 'material.copper.thermal.specific_heat=-1', "positive"),
 ])
 def test_bad_mixtures_are_refused_in_one_line(mixture, override, message):
-    text = SCENE.format(mixture=mixture, body_material="mix", method="sph", geometry="plane_strain",
-                        end_time=1e-7, materials=LIB)
+    s = wi.Scene.from_dict(builder(mixture, end_time=1e-7).to_dict(), source="scene.toml",
+                           set=[override] if override else ())
     with pytest.raises(SceneError) as e:
-        parse_scene_text(text, "scene.toml", [override] if override else ())
+        s.resolved()
     assert message in str(e.value) and "\n" not in str(e.value) and str(e.value).startswith("scene.toml: ")
 
 
+INNER = LIB + [dict(name="inner", mixture=CU_W)]  # a mixture as a component
+BARE_W = LIB + [dict(name="w2", density=19300.0, shear_modulus=160e9,  # tungsten without a thermal table
+                     eos={"type": "mie_gruneisen", "c0": 4029.0, "s": 1.237, "gamma0": 1.67}, strength=ELASTIC)]
+
+
 def test_mixture_of_a_mixture_and_equilibrium_without_specific_heat_are_refused():
-    two = LIB + '[[material]]\nname = "inner"\nmixture = ' + CU_W + "\n"
     with pytest.raises(SceneError, match="not mixtures"):
-        scene('{ components = ["inner", "copper"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
-              materials=two)
-    bare = LIB + ('[[material]]\nname = "w2"\ndensity = 19300.0\nshear_modulus = 160e9\n'
-                  'eos = { type = "mie_gruneisen", c0 = 4029.0, s = 1.237, gamma0 = 1.67 }\n'
-                  'strength = { type = "elastic" }\n')
-    text = SCENE.format(mixture='{ components = ["copper", "w2"], volume_fractions = [0.5, 0.5], '
-                                'rule = "equilibrium" }', body_material="mix", method="sph",
-                        geometry="plane_strain", end_time=1e-7, materials=bare)
+        scene(mixture(["inner", "copper"], volume_fractions=[0.5, 0.5]), materials=INNER)
     with pytest.raises(SceneError, match='component "w2" to have a thermal table'):
-        parse_scene_text(text.replace("thermal = true", "thermal = false"), "<t>")
+        scene(mixture(["copper", "w2"], volume_fractions=[0.5, 0.5]), end_time=1e-7, materials=BARE_W,
+              thermal=False)
 
 
 def test_mixing_rules_reduce_to_the_component_and_order_as_bounds():
@@ -133,12 +120,13 @@ def test_mixing_rules_reduce_to_the_component_and_order_as_bounds():
 # ------------------------------------------------------------------------------------------------ device EOS
 
 
+COPPER_TWICE = LIB + [dict(library="copper_ofhc", name="copper_b")]
+
+
 def test_identical_components_give_the_pure_material_through_the_newton_solve(device):
     """Copper mixed with a copy of itself (30/70) runs the full equilibrium Newton; P, c and Y(T) equal pure
     copper's to round-off over compression, tension and hot states."""
-    extra = ['[[material]]\nlibrary = "copper_ofhc"\nname = "copper_b"\n']
-    sc = parse_scene_text(mh.SCENE.format(precision="float64", materials=LIB + extra[0],
-                                          names='["copper", "copper_b"]', fractions="[0.3, 0.7]"), "<t>")
+    sc = mh.mixture_scene(["copper", "copper_b"], [0.3, 0.7], materials=COPPER_TWICE)
     mats, table, ids = mh.device_table(sc, wp.float64, device)
     rho = 8960.0 * np.repeat([0.9, 1.0, 1.05, 1.2, 1.4], 3)
     e = np.tile([0.0, 2e5, 1e6], 5)
@@ -234,7 +222,7 @@ def _state(s):
 def test_single_component_mixture_is_the_component_bit_for_bit(method, device):
     """A mixture of copper alone (kernels with the mixture rules compiled in) gives exactly the arrays of
     pure copper (kernels without them) after a short heated impact with plastic flow."""
-    one = '{ components = ["copper"], volume_fractions = [1.0], rule = "equilibrium" }'
+    one = mixture(["copper"], volume_fractions=[1.0])
     runs = {}
     for mat in ("copper", "mix"):
         s = Solver(scene(one, body_material=mat, method=method, end_time=2e-7), device)
@@ -279,54 +267,21 @@ def test_a_solve_without_a_solution_is_counted_as_nonconverged(device):
     assert stats[cc.MIX_NONCONVERGED] == 2 and stats[cc.MIX_ITER_MAX] == cc.MIX_MAX_ITER
 
 
-WAVE = """
-[scene]
-name = "mixture_wave"
-geometry = "plane_strain"
-end_time = 6e-6
-precision = "float64"
-device = "cpu"
-[physics]
-strength = true
-[output]
-dir = "out/test"
-[[material]]
-name = "stiff"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = { type = "linear", bulk_modulus = 160.0e9 }
-strength = { type = "elastic" }
-thermal = { specific_heat = 450.0 }
-[[material]]
-name = "soft"
-density = 2700.0
-shear_modulus = 26.0e9
-eos = { type = "linear", bulk_modulus = 76.0e9 }
-strength = { type = "elastic" }
-thermal = { specific_heat = 900.0 }
-[[material]]
-name = "mix"
-mixture = { components = ["stiff", "soft"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }
-[[body]]
-name = "bar"
-material = "mix"
-method = "sph"
-shape = { type = "rectangle", origin = [0.0, 0.0], size = [40.0e-3, 2.0e-3] }
-spacing = 0.25e-3
-velocity = [-1.0, 0.0]
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [0.0, 1.0]
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 2.0e-3]
-normal = [0.0, -1.0]
-"""
+def wave_scene():
+    """A bar of a 50/50 stiff-soft mixture (elastic) at 1 m/s onto a rigid wall, between two rigid walls along
+    it (uniaxial strain)."""
+    s = wi.Scene("mixture_wave", geometry="plane_strain", end_time=6e-6, precision="float64", device="cpu")
+    s.physics(strength=True)
+    s.output(dir="out/test")
+    for name, rho, g, k, cp in (("stiff", 7800.0, 80.0e9, 160.0e9, 450.0), ("soft", 2700.0, 26.0e9, 76.0e9, 900.0)):
+        s.material(name, density=rho, shear_modulus=g, eos={"type": "linear", "bulk_modulus": k}, strength=ELASTIC,
+                   thermal={"specific_heat": cp})
+    s.material("mix", mixture=mixture(["stiff", "soft"], volume_fractions=[0.5, 0.5]))
+    s.body("bar", material="mix", method="sph", shape=rect(0.0, 0.0, 40.0e-3, 2.0e-3), spacing=0.25e-3,
+           velocity=[-1.0, 0.0])
+    for point, normal in (([0.0, 0.0], [1.0, 0.0]), ([0.0, 0.0], [0.0, 1.0]), ([0.0, 2.0e-3], [0.0, -1.0])):
+        s.boundary("rigid_wall", point=point, normal=normal)
+    return s
 
 
 def _wave_front(s, level, spacing=0.25e-3):
@@ -341,7 +296,7 @@ def _wave_front(s, level, spacing=0.25e-3):
 def test_mixture_bar_carries_the_homogenised_wave_speed(device):
     """Uniaxial strain in a 50/50 stiff-soft mixture bar: the front moves at sqrt((K_R + 4 G_Hill / 3) / rho0)
     (pressure equilibrium makes the bulk response Reuss / Wood's); Voigt's K would be 4 % faster."""
-    sc = parse_scene_text(WAVE, "<wave>")
+    sc = wave_scene().resolved()
     m = sc.material("mix")
     k_r = 1.0 / (0.5 / 160e9 + 0.5 / 76e9)
     assert m.eos.bulk_modulus == pytest.approx(k_r, rel=1e-14)

@@ -1,7 +1,8 @@
-"""The test scene builders (tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py, test_metrics.py,
-test_contact_heat.py, test_conduction.py) build, through warp_impact.Scene, exactly the scenes of the TOML text templates they
-replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py) and its
-builder resolve to equal frozen scenes, field by field, over the parameters the tests use."""
+"""The scene builders of the tests and tools build, through warp_impact.Scene, exactly the scenes of the TOML text
+templates they replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py)
+and its builder resolve to equal frozen scenes, field by field, over the parameters the tests use (and refuse
+the same scenes with the same message). Builders: tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py,
+test_metrics.py, test_contact_heat.py, test_conduction.py, test_mixture.py, tools/mixture_hugoniot.py."""
 
 import dataclasses
 
@@ -15,9 +16,10 @@ from test_metrics import copper_pair
 from warp_impact.scene import SceneError, parse_scene_text
 
 
-def same(built, text):
-    """The builder's scene and the template's, alike in every field but the source that names them."""
-    old = parse_scene_text(text, "<template>")
+def same(built, text, overrides=()):
+    """The builder's scene and the template's (with --set overrides), alike in every field but the source that
+    names them."""
+    old = parse_scene_text(text, "<template>", overrides)
     new = built.resolved() if hasattr(built, "resolved") else built
     for f in dataclasses.fields(old):
         if f.name != "source":
@@ -468,10 +470,11 @@ def test_conduction_collision_is_the_template(method, strength, numerics):
     assert same(built, collision_text(method, "true" if strength else "false", text_numerics))
 
 
-def same_error(built, text):
-    """The builder's scene and the template's refused with the same message (but for the source)."""
+def same_error(built, text, overrides=()):
+    """The builder's scene and the template's (with --set overrides) refused with the same message (but for the
+    source)."""
     with pytest.raises(SceneError) as old:
-        parse_scene_text(text, "<template>")
+        parse_scene_text(text, "<template>", overrides)
     with pytest.raises(SceneError) as new:
         built.resolved()
     assert str(new.value).replace(built.source, "<template>") == str(old.value)
@@ -490,3 +493,214 @@ def test_conduction_refusals_are_the_template_refusals():
     assert same_error(tc.with_initial(b("wilkins"), core_body="x"),
                       cond_text("wilkins", extra=COND_INITIAL.replace('body = "b"\nregion = { type = "rect',
                                                                       'body = "x"\nregion = { type = "rect')))
+
+
+# ---------------------------------------------------------------- tests/test_mixture.py, test_batched_effects.py,
+# tools/mixture_hugoniot.py (retired templates)
+
+MIX_LIB = '[[material]]\nlibrary = "copper_ofhc"\nname = "copper"\n[[material]]\nlibrary = "tungsten"\n'
+MIX_SCENE = """
+[scene]
+name = "mix"
+geometry = "{geometry}"
+end_time = {end_time}
+precision = "float64"
+device = "cpu"
+[physics]
+strength = true
+thermal = true
+[output]
+dir = "out/test_mixture"
+{materials}
+[[material]]
+name = "mix"
+mixture = {mixture}
+[[body]]
+name = "b"
+material = "{body_material}"
+method = "{method}"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [2.0e-3, 1.0e-3] }}
+spacing = 0.25e-3
+velocity = [-300.0, 0.0]
+temperature = 600.0
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+MIX_W2 = ('[[material]]\nname = "w2"\ndensity = 19300.0\nshear_modulus = 160e9\n'
+          'eos = { type = "mie_gruneisen", c0 = 4029.0, s = 1.237, gamma0 = 1.67 }\n'
+          'strength = { type = "elastic" }\n')
+MIX_CU_W = '{ components = ["copper", "tungsten"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }'
+MIX_ADD = '{ components = ["copper", "tungsten"], volume_fractions = [0.7, 0.3], rule = "additive_hugoniot" }'
+
+
+def mix_text(mixture, body_material="mix", method="sph", geometry="plane_strain", end_time=4e-7, materials=MIX_LIB):
+    return MIX_SCENE.format(mixture=mixture, body_material=body_material, method=method, geometry=geometry,
+                            end_time=end_time, materials=materials)
+
+
+def mix_cases():
+    """(builder, template text, --set overrides) of each mixture scene the tests build."""
+    import test_mixture as tm
+    from test_batched_effects import MIX
+
+    y = tm.scene(tm.CU_W).material("mix").mixture.mass_fractions
+    one, one_text = tm.mixture(["copper"], volume_fractions=[1.0]), \
+        '{ components = ["copper"], volume_fractions = [1.0], rule = "equilibrium" }'
+    cases = [(tm.builder(tm.CU_W), mix_text(MIX_CU_W), ()),
+             (tm.builder(tm.mixture(["copper", "tungsten"], mass_fractions=[y[0], y[1]])),
+              mix_text(f'{{ components = ["copper", "tungsten"], mass_fractions = [{y[0]!r}, {y[1]!r}], '
+                       'rule = "equilibrium" }'), ())]
+    big = {"size": (3.0e-3, 1.0e-3)}
+    for method in ("sph", "wilkins"):
+        cases += [(tm.builder(one, body_material=mat, method=method, end_time=2e-7),
+                   mix_text(one_text, body_material=mat, method=method, end_time=2e-7), ())
+                  for mat in ("copper", "mix")]
+        cases += [(tm.builder(MIX[0], method=method, end_time=1.5e-7),
+                   mix_text(MIX_CU_W, method=method, end_time=1.5e-7), ()),
+                  (tm.builder(MIX[1], method=method, end_time=2e-7, velocity=(-500.0, 0.0), **big),
+                   mix_text(MIX_ADD, method=method, end_time=2e-7).replace(
+                       "size = [2.0e-3, 1.0e-3]", "size = [3.0e-3, 1.0e-3]").replace(
+                       "velocity = [-300.0, 0.0]", "velocity = [-500.0, 0.0]"), ())]
+    cases.append((tm.builder(MIX[1], method="wilkins", end_time=2e-7, **big),
+                  mix_text(MIX_ADD, method="wilkins", end_time=2e-7).replace("size = [2.0e-3, 1.0e-3]",
+                                                                              "size = [3.0e-3, 1.0e-3]"), ()))
+    # the refused ones: test_bad_mixtures_are_refused_in_one_line's parameters, as TOML text and as dicts
+    cw, eq = 'components = ["copper", "tungsten"]', 'rule = "equilibrium"'
+    rule = tm.CU_W_RULE
+    for mix, text, override in [
+            (dict(rule, volume_fractions=[0.5, 0.4]), f'{{ {cw}, volume_fractions = [0.5, 0.4], {eq} }}', None),
+            (dict(rule, components=["copper", "iron"], volume_fractions=[0.5, 0.5]),
+             f'{{ components = ["copper", "iron"], volume_fractions = [0.5, 0.5], {eq} }}', None),
+            (dict(rule, volume_fractions=[0.5, 0.5], mass_fractions=[0.5, 0.5]),
+             f'{{ {cw}, volume_fractions = [0.5, 0.5], mass_fractions = [0.5, 0.5], {eq} }}', None),
+            ({"components": ["copper", "tungsten"], "volume_fractions": [0.5, 0.5]},
+             f'{{ {cw}, volume_fractions = [0.5, 0.5] }}', None),
+            (dict(rule, volume_fractions=[1.0]), f'{{ {cw}, volume_fractions = [1.0], {eq} }}', None),
+            (dict(rule, components=["copper", "copper"], volume_fractions=[0.5, 0.5]),
+             f'{{ components = ["copper", "copper"], volume_fractions = [0.5, 0.5], {eq} }}', None),
+            (tm.CU_W, MIX_CU_W, "material.mix.density=9000"),
+            (dict(tm.CU_W, rule="additive_hugoniot"),
+             f'{{ {cw}, volume_fractions = [0.5, 0.5], rule = "additive_hugoniot" }}',
+             'material.tungsten.eos={type="linear", bulk_modulus=3e11}'),
+            (tm.CU_W, MIX_CU_W, "material.copper.thermal.specific_heat=-1")]:
+        cases.append((tm.builder(mix, end_time=1e-7), mix_text(text, end_time=1e-7), (override,) if override else ()))
+    cases += [
+        (tm.builder(tm.mixture(["inner", "copper"], volume_fractions=[0.5, 0.5]), materials=tm.INNER),
+         mix_text('{ components = ["inner", "copper"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
+                  materials=MIX_LIB + '[[material]]\nname = "inner"\nmixture = ' + MIX_CU_W + "\n"), ()),
+        (tm.builder(tm.mixture(["copper", "w2"], volume_fractions=[0.5, 0.5]), end_time=1e-7, materials=tm.BARE_W,
+                    thermal=False),
+         mix_text('{ components = ["copper", "w2"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }',
+                  end_time=1e-7, materials=MIX_LIB + MIX_W2).replace("thermal = true", "thermal = false"), ())]
+    return cases
+
+
+@pytest.mark.parametrize("case", range(len(mix_cases())))
+def test_mixture_scene_is_the_template(case):
+    built, text, override = mix_cases()[case]
+    built = built.copy().set(*override)
+    try:
+        parse_scene_text(text, "<template>", override)
+    except SceneError:
+        assert same_error(built, text, override)
+    else:
+        assert same(built, text, override)
+
+
+MIX_WAVE = """
+[scene]
+name = "mixture_wave"
+geometry = "plane_strain"
+end_time = 6e-6
+precision = "float64"
+device = "cpu"
+[physics]
+strength = true
+[output]
+dir = "out/test"
+[[material]]
+name = "stiff"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = { type = "linear", bulk_modulus = 160.0e9 }
+strength = { type = "elastic" }
+thermal = { specific_heat = 450.0 }
+[[material]]
+name = "soft"
+density = 2700.0
+shear_modulus = 26.0e9
+eos = { type = "linear", bulk_modulus = 76.0e9 }
+strength = { type = "elastic" }
+thermal = { specific_heat = 900.0 }
+[[material]]
+name = "mix"
+mixture = { components = ["stiff", "soft"], volume_fractions = [0.5, 0.5], rule = "equilibrium" }
+[[body]]
+name = "bar"
+material = "mix"
+method = "sph"
+shape = { type = "rectangle", origin = [0.0, 0.0], size = [40.0e-3, 2.0e-3] }
+spacing = 0.25e-3
+velocity = [-1.0, 0.0]
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [0.0, 1.0]
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 2.0e-3]
+normal = [0.0, -1.0]
+"""
+
+
+def test_mixture_wave_is_the_template():
+    import test_mixture as tm
+
+    assert same(tm.wave_scene(), MIX_WAVE)
+
+
+MH_SCENE = """
+[scene]
+name = "mixture_hugoniot"
+geometry = "plane_strain"
+end_time = 1e-6
+precision = "{precision}"
+device = "cpu"
+{materials}
+[[material]]
+name = "mix_equilibrium"
+mixture = {{ components = {names}, volume_fractions = {fractions}, rule = "equilibrium" }}
+[[material]]
+name = "mix_additive"
+mixture = {{ components = {names}, volume_fractions = {fractions}, rule = "additive_hugoniot" }}
+[[body]]
+name = "b"
+material = "mix_equilibrium"
+method = "sph"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [1e-3, 1e-3] }}
+spacing = 1e-4
+"""
+
+
+@pytest.mark.parametrize("components,fractions,precision", [
+    (("copper_ofhc", "tungsten"), (0.5, 0.5), "float64"), (("copper_ofhc", "tungsten"), (0.5, 0.5), "float32"),
+    (("al_6061_t6", "nickel"), (0.3, 0.7), "float64")])
+def test_mixture_hugoniot_scene_is_the_template(components, fractions, precision):
+    import json
+
+    import test_mixture as tm
+
+    mats = "".join(f'[[material]]\nlibrary = "{c}"\n' for c in components)
+    text = MH_SCENE.format(precision=precision, materials=mats, names=json.dumps(list(components)),
+                           fractions=json.dumps(list(fractions)))
+    assert same(tm.mh.mixture_builder(components, fractions, precision), text)
+    # tests/test_mixture.py: copper mixed with a copy of itself
+    text = MH_SCENE.format(precision="float64", materials=MIX_LIB + '[[material]]\nlibrary = "copper_ofhc"\n'
+                           'name = "copper_b"\n', names='["copper", "copper_b"]', fractions="[0.3, 0.7]")
+    assert same(tm.mh.mixture_builder(["copper", "copper_b"], [0.3, 0.7], materials=tm.COPPER_TWICE), text)

@@ -26,7 +26,7 @@ if hasattr(wp, "LOG_WARNING"):
 
 from warp_impact.kernels import constitutive as cc
 from warp_impact.materials import material_table
-from warp_impact.scene import parse_scene_text
+import warp_impact as wi
 
 MODULE = "warp_impact_tool_mixture_hugoniot"
 _CM = {}
@@ -78,35 +78,22 @@ def constitutive(scalar):
     return _CM[scalar]
 
 
-SCENE = """
-[scene]
-name = "mixture_hugoniot"
-geometry = "plane_strain"
-end_time = 1e-6
-precision = "{precision}"
-device = "cpu"
-{materials}
-[[material]]
-name = "mix_equilibrium"
-mixture = {{ components = {names}, volume_fractions = {fractions}, rule = "equilibrium" }}
-[[material]]
-name = "mix_additive"
-mixture = {{ components = {names}, volume_fractions = {fractions}, rule = "additive_hugoniot" }}
-[[body]]
-name = "b"
-material = "mix_equilibrium"
-method = "sph"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [1e-3, 1e-3] }}
-spacing = 1e-4
-"""
+def mixture_builder(components, volume_fractions, precision="float64", materials=None):
+    """A warp_impact.Scene with the components' [[material]] tables (``materials``, dicts; by default each
+    component's library entry), the mixture under both rules ("mix_equilibrium", "mix_additive") and a body."""
+    s = wi.Scene("mixture_hugoniot", geometry="plane_strain", end_time=1e-6, precision=precision, device="cpu")
+    for m in [{"library": c} for c in components] if materials is None else materials:
+        s.material(**m)
+    for name, rule in (("mix_equilibrium", "equilibrium"), ("mix_additive", "additive_hugoniot")):
+        s.material(name, mixture={"components": list(components), "volume_fractions": list(volume_fractions),
+                                  "rule": rule})
+    return s.body("b", material="mix_equilibrium", method="sph", spacing=1e-4,
+                  shape={"type": "rectangle", "origin": [0.0, 0.0], "size": [1e-3, 1e-3]})
 
 
-def mixture_scene(components, volume_fractions, precision="float64", extra=()):
-    """A scene with the components (library entries), the mixture under both rules, and ``extra`` materials
-    (TOML text)."""
-    mats = "".join(f'[[material]]\nlibrary = "{c}"\n' for c in components) + "".join(extra)
-    return parse_scene_text(SCENE.format(precision=precision, materials=mats, names=json.dumps(list(components)),
-                                         fractions=json.dumps(list(volume_fractions))), "<mixture_hugoniot>")
+def mixture_scene(*args, **kw):
+    """The resolved scene of :func:`mixture_builder`."""
+    return mixture_builder(*args, **kw).resolved()
 
 
 def device_table(scene, scalar, device):
