@@ -16,14 +16,17 @@ def rect(ox, oy, lx, ly):
 
 
 def block(geometry="plane_strain", precision="float64", lx=4e-3, ly=2e-3, ox=0.0, oy=0.0, spacing=0.25e-3,
-          vx=0.0, end_time=1e-6, strength=ELASTIC, walls=(), name="block", method="sph", mesh="quad"):
-    """A steel block (body "block", material "steel") at rest or moving along x; walls: (px, py, nx, ny)."""
+          vx=0.0, end_time=1e-6, strength=ELASTIC, walls=(), name="block", method="sph", mesh="quad", shape=None,
+          contact=None):
+    """A steel block (body "block", material "steel") at rest or moving along x; walls: (px, py, nx, ny).
+    shape: the body's shape instead of the rectangle, without a spacing (a mesh shape: its cells are the
+    particles or cells); contact: [physics] contact (default "auto" with walls, else "off")."""
     s = wi.Scene(name, geometry=geometry, end_time=end_time, precision=precision, device="cpu", cfl=0.3)
-    s.physics(strength=True, contact="auto" if walls else "off")
+    s.physics(strength=True, contact=contact or ("auto" if walls else "off"))
     s.output(dir="out/test")
     s.material("steel", **STEEL, strength=strength)
-    s.body("block", material="steel", method=method, mesh=mesh, shape=rect(ox, oy, lx, ly), spacing=spacing,
-           velocity=[vx, 0.0])
+    where = {"shape": rect(ox, oy, lx, ly), "spacing": spacing} if shape is None else {"shape": shape}
+    s.body("block", material="steel", method=method, mesh=mesh, velocity=[vx, 0.0], **where)
     for (px, py, nx, ny) in walls:
         s.boundary("rigid_wall", point=[px, py], normal=[nx, ny])
     return s

@@ -2,7 +2,8 @@
 templates they replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py)
 and its builder resolve to equal frozen scenes, field by field, over the parameters the tests use (and refuse
 the same scenes with the same message). Builders: tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py,
-test_metrics.py, test_contact_heat.py, test_conduction.py, test_mixture.py, tools/mixture_hugoniot.py."""
+test_metrics.py, test_contact_heat.py, test_conduction.py, test_mixture.py, hard/hard_scenes.py,
+hard/test_contact_hard.py, tools/mixture_hugoniot.py."""
 
 import dataclasses
 
@@ -704,3 +705,136 @@ def test_mixture_hugoniot_scene_is_the_template(components, fractions, precision
     text = MH_SCENE.format(precision="float64", materials=MIX_LIB + '[[material]]\nlibrary = "copper_ofhc"\n'
                            'name = "copper_b"\n', names='["copper", "copper_b"]', fractions="[0.3, 0.7]")
     assert same(tm.mh.mixture_builder(["copper", "copper_b"], [0.3, 0.7], materials=tm.COPPER_TWICE), text)
+
+
+# ---------------------------------------------------------------- tests/hard/hard_scenes.py (retired templates)
+
+def hard_module(name):
+    import importlib
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent / "hard"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.pop(0)
+
+
+def hard_mesh_text(mesh_file, method="sph", precision="float64", end_time=1e-6, geometry="plane_strain",
+                   strength='{ type = "elastic" }', extra="", name="hard", vx=0.0):
+    """The old hard_scenes.mesh_scene's text (sph_scenes.BLOCK, the rectangle made a mesh file); name and vx:
+    test_sph_singular.py's jet file."""
+    text = ss.BLOCK.format(name=name, geometry=geometry, end_time=end_time, precision=precision, strength=strength,
+                           method=method, mesh="quad", ox=0.0, oy=0.0, lx=1.0, ly=1.0, spacing=0.1, vx=vx,
+                           contact="off")
+    text = text.replace('shape = { type = "rectangle", origin = [0.0, 0.0], size = [1.0, 1.0] }',
+                        f'shape = {{ type = "mesh", file = "{mesh_file}" }}').replace("spacing = 0.1\n", "")
+    return text + extra
+
+
+HARD_WALL = '\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0]\nnormal = [1.0, 0.0]\n'
+
+
+def test_hard_mesh_scene_is_the_template(tmp_path):
+    hs = hard_module("hard_scenes")
+    path = hs.write_mesh(tmp_path / "jet.msh", *hs.strip(12, 0.25e-3))
+    for precision in ("float64", "float32"):
+        for method in ("sph", "wilkins"):
+            assert same(hs.mesh_builder(path, method, precision), hard_mesh_text(path, method, precision))
+        assert same(hs.mesh_builder(path, precision=precision, end_time=3e-8),
+                    hard_mesh_text(path, precision=precision, end_time=3e-8))
+        plastic = {"type": "perfectly_plastic", "yield_stress": 1e9}
+        assert same(hs.mesh_builder(path, "wilkins", precision, end_time=4e-6, walls=[(0.0, 0.0, 1.0, 0.0)],
+                                    strength=plastic),
+                    hard_mesh_text(path, "wilkins", precision, end_time=4e-6, extra=HARD_WALL,
+                                   strength=toml_inline(plastic)))
+    # test_sph_singular.py writes the jet as a file (the builder's to_toml) and runs the CLI on it
+    old = tmp_path / "old.toml"
+    old.write_text(hard_mesh_text(path, end_time=2e-7, name="jet", vx=-10.0).replace("origin = [0.0, 0.0], "
+                   "size = [1.0, 1.0]", "origin = [0, 0], size = [1, 1]"))
+    new = tmp_path / "new.toml"
+    new.write_text(hs.mesh_builder(path, name="jet", end_time=2e-7, vx=-10.0).to_toml())
+    from warp_impact.api import resolved_equal
+    from warp_impact.scene import load_scene
+
+    assert resolved_equal(load_scene(new), load_scene(old))
+
+
+HARD_RINGS = """
+[scene]
+name = "rubber_rings"
+geometry = "plane_strain"
+end_time = {end_time}
+precision = "{precision}"
+device = "cpu"
+
+[physics]
+strength = true
+
+[output]
+dir = "out/rubber_rings"
+{numerics}
+[[material]]
+name = "rubber"
+source = "Gray, Monaghan & Swift, CMAME 190 (2001) 6641: rho 1 g/cm^3, c0 1 cm/us, G 0.22 Mbar (tests/hard/hard_scenes.py)"
+density = 1000.0
+shear_modulus = 2.2e10
+eos = {{ type = "linear", bulk_modulus = 1.0e11 }}
+strength = {{ type = "elastic" }}
+"""
+HARD_RING_BODY = """
+[[body]]
+name = "{name}"
+material = "rubber"
+method = "{method}"
+shape = {{ type = "mesh", file = "{file}" }}
+velocity = [{vx}, 0.0]
+"""
+HARD_PENALTY = '\n[[contact]]\nbodies = ["{a}", "{b}"]\nnormal = "penalty"\n'
+
+
+def rings_text(folder, method="sph", dx=2e-3, precision="float64", end_time=170e-6, gap=2e-3,
+               artificial_stress=None, contact=""):
+    """The old hard_scenes.rings_scene's text (its mesh files: those rings_builder wrote into folder)."""
+    hs = hard_module("hard_scenes")
+    if artificial_stress is None:
+        artificial_stress = hs.RING_ART_STRESS if method == "sph" else 0.0
+    numerics = f"\n[numerics]\nartificial_stress = {artificial_stress!r}\n" if artificial_stress else ""
+    text = HARD_RINGS.format(end_time=end_time, precision=precision, numerics=numerics)
+    for name, vx in (("left", hs.RING_SPEED), ("right", -hs.RING_SPEED)):
+        text += HARD_RING_BODY.format(name=name, method=method, file=f"{folder}/ring_{name}_{method}.msh", vx=vx)
+    return text + contact
+
+
+@pytest.mark.parametrize("method,dx,precision,kw", [
+    ("sph", 2e-3, "float64", {}), ("wilkins", 2e-3, "float32", {}),
+    ("sph", 2e-3, "float64", {"artificial_stress": 0.0}),
+    ("sph", 2e-3, "float64", {"contact": "penalty"}), ("wilkins", 1e-2 / 20, "float64", {}),
+    ("sph", 1e-2 / 5, "float64", {"contact": "penalty"})])
+def test_rings_are_the_template(tmp_path, method, dx, precision, kw):
+    hs = hard_module("hard_scenes")
+    tch = hard_module("test_contact_hard")
+    penalty = kw.get("contact") == "penalty"
+    built = hs.rings_builder(tmp_path, method, dx, precision, artificial_stress=kw.get("artificial_stress"),
+                             contact=tch.penalty("left", "right") if penalty else ())
+    text = rings_text(tmp_path, method, dx, precision, artificial_stress=kw.get("artificial_stress"),
+                      contact=HARD_PENALTY.format(a="left", b="right") if penalty else "")
+    assert same(built, text)
+
+
+def test_hard_cu_on_cu_penalty_is_the_template(tmp_path):
+    """test_contact_hard.py: scenarios/hard_cu_on_cu.toml with a penalty pair, once its text with the
+    [[contact]] table appended."""
+    from pathlib import Path
+
+    from warp_impact.api import Scene, resolved_equal
+    from warp_impact.scene import load_scene
+
+    tch = hard_module("test_contact_hard")
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "hard_cu_on_cu.toml"
+    path = tmp_path / "hard_cu_on_cu_penalty.toml"
+    path.write_text(scenario.read_text() + HARD_PENALTY.format(a="p", b="s"))
+    for sets in ([], ['scene.precision="float32"', "body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]):
+        built = Scene.from_toml(scenario, sets).contact(**tch.penalty("p", "s")).resolved()
+        assert resolved_equal(built, load_scene(path, sets))

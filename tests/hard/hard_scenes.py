@@ -4,8 +4,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sph_scenes import BLOCK  # noqa: F401  (re-exported)
-from warp_impact.scene import parse_scene_text
+import warp_impact as wi
+from sph_scenes import ELASTIC, block
 
 K_BULK, G_SHEAR, RHO = 160.0e9, 80.0e9, 7800.0  # sph_scenes' steel
 C_L = float(np.sqrt((K_BULK + 4 * G_SHEAR / 3) / RHO))
@@ -25,14 +25,17 @@ def write_mesh(path, points, cells):
     return path
 
 
-def mesh_scene(mesh_file, method="sph", precision="float64", end_time=1e-6, geometry="plane_strain",
-               strength='{ type = "elastic" }', extra=""):
-    text = BLOCK.format(name="hard", geometry=geometry, end_time=end_time, precision=precision, strength=strength,
-                        method=method, mesh="quad", ox=0.0, oy=0.0, lx=1.0, ly=1.0, spacing=0.1, vx=0.0,
-                        contact="off")
-    text = text.replace('shape = { type = "rectangle", origin = [0.0, 0.0], size = [1.0, 1.0] }',
-                        f'shape = {{ type = "mesh", file = "{mesh_file}" }}').replace("spacing = 0.1\n", "")
-    return parse_scene_text(text + extra, "<hard scene>")
+def mesh_builder(mesh_file, method="sph", precision="float64", end_time=1e-6, geometry="plane_strain",
+                 strength=ELASTIC, walls=(), name="hard", vx=0.0):
+    """sph_scenes.block with the body's shape a mesh file (its cells the particles or cells), contact off;
+    walls: rigid walls (px, py, nx, ny)."""
+    return block(geometry=geometry, precision=precision, end_time=end_time, strength=strength, walls=walls,
+                 name=name, method=method, vx=vx, shape={"type": "mesh", "file": str(mesh_file)}, contact="off")
+
+
+def mesh_scene(*args, **kw):
+    """The resolved scene of :func:`mesh_builder`."""
+    return mesh_builder(*args, **kw).resolved()
 
 
 def squares(centres, side):
@@ -112,52 +115,30 @@ def ring_mesh(ri, ro, nr, nt, centre=(0.0, 0.0)):
 # density 1 g/cm^3, bulk sound speed 1 cm/us (K = rho c0^2 = 1 Mbar) and shear modulus 0.22 Mbar
 # (G / K = 0.22); PySPH's rendering of the case (pysph/examples/solid_mech/rings.py) has the same ratios
 # (E = 1e7, nu = 0.3975: G / K = 0.22, speed 0.059 c0). In SI: 1000 kg/m^3, K = 1e11 Pa, G = 2.2e10 Pa, 590 m/s.
-RINGS = """
-[scene]
-name = "rubber_rings"
-geometry = "plane_strain"
-end_time = {end_time}
-precision = "{precision}"
-device = "cpu"
-
-[physics]
-strength = true
-
-[output]
-dir = "out/rubber_rings"
-{numerics}
-[[material]]
-name = "rubber"
-source = "Gray, Monaghan & Swift, CMAME 190 (2001) 6641: rho 1 g/cm^3, c0 1 cm/us, G 0.22 Mbar (tests/hard/hard_scenes.py)"
-density = 1000.0
-shear_modulus = 2.2e10
-eos = {{ type = "linear", bulk_modulus = 1.0e11 }}
-strength = {{ type = "elastic" }}
-"""
-RING_BODY = """
-[[body]]
-name = "{name}"
-material = "rubber"
-method = "{method}"
-shape = {{ type = "mesh", file = "{file}" }}
-velocity = [{vx}, 0.0]
-"""
+RUBBER = dict(source="Gray, Monaghan & Swift, CMAME 190 (2001) 6641: rho 1 g/cm^3, c0 1 cm/us, G 0.22 Mbar "
+                     "(tests/hard/hard_scenes.py)", density=1000.0, shear_modulus=2.2e10,
+              eos={"type": "linear", "bulk_modulus": 1.0e11}, strength=ELASTIC)
 RING_IN, RING_OUT, RING_SPEED = 0.03, 0.04, 590.0
 
 
 RING_ART_STRESS = 0.3  # Gray, Monaghan & Swift's epsilon (their n = 4 is kernels/sph.py's)
 
 
-def rings_scene(folder, method="sph", dx=2e-3, precision="float64", end_time=170e-6, gap=2e-3,
-                artificial_stress=None, contact=""):
+def rings_builder(folder, method="sph", dx=2e-3, precision="float64", end_time=170e-6, gap=2e-3,
+                  artificial_stress=None, contact=()):
     """Two rings 'left' and 'right', gap apart on the x axis, closing at 2 x 590 m/s: SPH particles on a
-    dx lattice (as PySPH builds them) or a conforming polar quad mesh of cells about dx in size. SPH rings
-    take Gray et al.'s artificial stress (epsilon RING_ART_STRESS) unless artificial_stress says otherwise
-    (0: none, the tensile instability's fragments); contact: text appended to the scene (a [[contact]] table)."""
+    dx lattice (as PySPH builds them) or a conforming polar quad mesh of cells about dx in size (mesh files
+    written into folder). SPH rings take Gray et al.'s artificial stress (epsilon RING_ART_STRESS) unless
+    artificial_stress says otherwise (0: none, the tensile instability's fragments); contact: [[contact]]
+    tables (dicts, or one dict)."""
     if artificial_stress is None:
         artificial_stress = RING_ART_STRESS if method == "sph" else 0.0
-    numerics = f"\n[numerics]\nartificial_stress = {artificial_stress!r}\n" if artificial_stress else ""
-    text = RINGS.format(end_time=end_time, precision=precision, numerics=numerics)
+    s = wi.Scene("rubber_rings", geometry="plane_strain", end_time=end_time, precision=precision, device="cpu")
+    s.physics(strength=True)
+    s.output(dir="out/rubber_rings")
+    if artificial_stress:
+        s.numerics(artificial_stress=artificial_stress)
+    s.material("rubber", **RUBBER)
     cx = RING_OUT + gap / 2
     for name, c, vx in (("left", -cx, RING_SPEED), ("right", cx, -RING_SPEED)):
         path = Path(folder) / f"ring_{name}_{method}.msh"
@@ -166,5 +147,12 @@ def rings_scene(folder, method="sph", dx=2e-3, precision="float64", end_time=170
         else:
             nt = int(round(np.pi * (RING_IN + RING_OUT) / dx))
             write_mesh(path, *ring_mesh(RING_IN, RING_OUT, max(2, round((RING_OUT - RING_IN) / dx)), nt, (c, 0.0)))
-        text += RING_BODY.format(name=name, method=method, file=path, vx=vx)
-    return parse_scene_text(text + contact, "<rubber rings>")
+        s.body(name, material="rubber", method=method, shape={"type": "mesh", "file": str(path)}, velocity=[vx, 0.0])
+    for c in [contact] if isinstance(contact, dict) else contact:
+        s.contact(**c)
+    return s
+
+
+def rings_scene(*args, **kw):
+    """The resolved scene of :func:`rings_builder`."""
+    return rings_builder(*args, **kw).resolved()

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import warp_impact as wi
 from hard_scenes import RING_SPEED, rings_scene
 from warp_impact.kernels import clock as kc
 from warp_impact.runner import stop_times
@@ -96,7 +97,9 @@ def test_copper_on_copper_at_1200_m_s(device, precision, large):
     assert -0.15 < es[-1] / es[0] - 1 < 0.005, es[-1] / es[0] - 1
 
 
-PENALTY = '\n[[contact]]\nbodies = ["{a}", "{b}"]\nnormal = "penalty"\n'
+def penalty(a, b):
+    """The [[contact]] table of a penalty pair."""
+    return {"bodies": [a, b], "normal": "penalty"}
 
 
 @pytest.mark.slow
@@ -143,10 +146,7 @@ def test_copper_on_copper_penalty_energy_within_3_percent(tmp_path, device, prec
     sets = [f'scene.precision="{precision}"']
     if large:
         sets += ["body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]
-    text = (SCENARIOS / "hard_cu_on_cu.toml").read_text() + PENALTY.format(a="p", b="s")
-    path = tmp_path / "hard_cu_on_cu_penalty.toml"
-    path.write_text(text)
-    sc = load_scene(path, sets)
+    sc = wi.Scene.from_toml(SCENARIOS / "hard_cu_on_cu.toml", sets).contact(**penalty("p", "s")).resolved()
     sp = sc.bodies[0].spacing
     s = Solver(sc, device)
     t0 = s.body_totals()
@@ -306,7 +306,7 @@ def ring_state(s, method):
     return vx, float(t[1, kc.TOT_XMIN] - t[0, kc.TOT_XMAX])
 
 
-def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_stress=None, contact=""):
+def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_stress=None, contact=()):
     """The criteria of test_rubber_rings_bounce_apart (artificial_stress, contact: rings_scene's)."""
     dx = 1e-3 if large else 2e-3
     s = Solver(rings_scene(tmp_path, method, dx, precision, artificial_stress=artificial_stress, contact=contact),
@@ -340,7 +340,7 @@ def test_rubber_rings_bounce_apart(tmp_path, device, method, precision, large):
     piece each, energy -3.1 % (float32: 418 m/s, -3.5 %); without it they fragment
     (test_rubber_rings_fragment_without_artificial_stress). Energy within 2 %:
     test_rubber_rings_energy_within_2_percent. "sph-penalty": the SPH rings with ``normal = "penalty"``."""
-    contact = PENALTY.format(a="left", b="right") if method == "sph-penalty" else ""
+    contact = penalty("left", "right") if method == "sph-penalty" else ()
     rings_bounce_apart(tmp_path, device, method.split("-")[0], precision, large, contact=contact)
 
 
@@ -373,7 +373,7 @@ def test_rubber_rings_energy_within_2_percent(tmp_path, device, method, normal, 
     one piece each, momentum to 3e-16 of one ring's: test_rubber_rings_bounce_apart with the penalty pair. The
     Wilkins rings' kinematic loss falls with the cell size: -4.00 / -2.64 / -1.50 % at 5 / 10 / 20 across (parting
     at 469 / 469 / 470 m/s; 9 / 53 / 274 s on this CPU), within 2 % at 20 across."""
-    contact = PENALTY.format(a="left", b="right") if normal == "penalty" else ""
+    contact = penalty("left", "right") if normal == "penalty" else ()
     es = run_stops(Solver(rings_scene(tmp_path, method, 1e-2 / across, contact=contact), device), every=10e-6)
     assert abs(es[-1] / es[0] - 1) < 0.02, es[-1] / es[0] - 1
 

@@ -19,7 +19,7 @@ import json
 import numpy as np
 import pytest
 
-from hard_scenes import C_L, G_SHEAR, K_BULK, mesh_scene, squares, strip, write_mesh
+from hard_scenes import C_L, G_SHEAR, K_BULK, mesh_builder, mesh_scene, squares, strip, write_mesh
 from warp_impact.cli import main
 from warp_impact.kernels import sph as ks
 from warp_impact.solver import Solver
@@ -81,12 +81,7 @@ def test_thin_jet_keeps_its_axial_gradient(tmp_path, device, precision, large):
 def test_fallbacks_are_counted_in_summary(tmp_path):
     path = write_mesh(tmp_path / "jet.msh", *strip(12, SIDE))
     scene = tmp_path / "jet.toml"
-    from hard_scenes import BLOCK
-    scene.write_text(BLOCK.format(name="jet", geometry="plane_strain", end_time=2e-7, precision="float64",
-                                  strength='{ type = "elastic" }', method="sph", mesh="quad", ox=0, oy=0, lx=1,
-                                  ly=1, spacing=0.1, vx=-10.0, contact="off")
-                     .replace('shape = { type = "rectangle", origin = [0, 0], size = [1, 1] }',
-                              f'shape = {{ type = "mesh", file = "{path}" }}').replace("spacing = 0.1\n", ""))
+    scene.write_text(mesh_builder(path, name="jet", end_time=2e-7, vx=-10.0).to_toml())
     out = tmp_path / "out"
     assert main(["run", str(scene), "--out", str(out), "--device", "cpu", "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())

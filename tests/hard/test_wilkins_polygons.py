@@ -31,7 +31,7 @@ from warp_impact.solver import SimulationFault, Solver
 A = 0.25e-3
 MESHES = {"chevrons": lambda large: chevrons(80 if large else 16, 16 if large else 4, A),
           "distorted": lambda large: distorted_quads(160 if large else 32, 32 if large else 4, A, 0.45)}
-WALL = '\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0]\nnormal = [1.0, 0.0]\n'
+WALL = (0.0, 0.0, 1.0, 0.0)  # a rigid wall at x = 0 (point, normal)
 
 
 def valid(s):
@@ -120,8 +120,8 @@ def vibrate(path, precision, device, stiffness, stops):
 @pytest.mark.parametrize("kind", list(MESHES))
 def test_impact_stops_clearly_or_stays_valid(tmp_path, kind, precision, speed, device, large):
     path = write_mesh(tmp_path / f"{kind}.vtu", *MESHES[kind](large))
-    scene = mesh_scene(path, method="wilkins", precision=precision, end_time=4e-6, extra=WALL,
-                       strength='{ type = "perfectly_plastic", yield_stress = 1e9 }')
+    scene = mesh_scene(path, method="wilkins", precision=precision, end_time=4e-6, walls=[WALL],
+                       strength={"type": "perfectly_plastic", "yield_stress": 1e9})
     scene = replace(scene, physics=replace(scene.physics, contact="on"),
                     bodies=(replace(scene.bodies[0], velocity=(-speed, 0.0)),))
     s = Solver(scene, device)
