@@ -3,7 +3,8 @@ templates they replaced: each template (kept here, and only here; sph_scenes.BLO
 and its builder resolve to equal frozen scenes, field by field, over the parameters the tests use (and refuse
 the same scenes with the same message). Builders: tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py,
 test_metrics.py, test_contact_heat.py, test_conduction.py, test_mixture.py, hard/hard_scenes.py,
-hard/test_contact_hard.py, tools/mixture_hugoniot.py."""
+hard/test_contact_hard.py; tools/mixture_hugoniot.py, bench_sph.py, bench_wilkins.py, bench_batched.py,
+bench_conduction.py, bench_contact_heat.py, accuracy_cost.py, contact_corner.py."""
 
 import dataclasses
 
@@ -838,3 +839,399 @@ def test_hard_cu_on_cu_penalty_is_the_template(tmp_path):
     for sets in ([], ['scene.precision="float32"', "body.p.spacing=0.078125e-6", "body.s.spacing=0.078125e-6"]):
         built = Scene.from_toml(scenario, sets).contact(**tch.penalty("p", "s")).resolved()
         assert resolved_equal(built, load_scene(path, sets))
+
+
+# ---------------------------------------------------------------- tools/ (retired templates)
+
+def tool(name):
+    """A module of tools/ (on sys.path while it loads: the benchmarks import tools/_bench_common.py)."""
+    import importlib
+    import sys
+    from pathlib import Path
+
+    folder = str(Path(__file__).resolve().parents[1] / "tools")
+    sys.path.insert(0, folder)
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(folder)
+
+
+BENCH_SPH = """
+[scene]
+name = "bench_sph_{n}"
+geometry = "{geometry}"
+end_time = 1.0                   # s: never reached by the benchmark
+precision = "{precision}"
+device = "{device}"
+cfl = 0.3
+
+[physics]
+strength = true
+thermal = false
+contact = "auto"
+
+[output]
+dir = "out/bench_sph"
+
+[numerics]
+artificial_viscosity = {{ linear = 1.0, quadratic = 2.0 }}
+smoothing_length = {h_factor}
+singular_guard = 1e-6
+artificial_stress = {art_stress}
+particle_shift = {shift}
+
+[[material]]
+name = "steel"
+source = "steel of the Taylor test (Wilkins & Guinan 1973); EOS Steinberg (1996) stainless steel 304"
+density = 7860.0
+shear_modulus = 81.4e9
+eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
+strength = {{ type = "perfectly_plastic", yield_stress = {yield_stress} }}
+
+[[body]]
+name = "block"
+material = "steel"
+method = "sph"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{lx}, {ly}] }}
+spacing = {spacing}
+velocity = [-{speed}, 0.0]
+temperature = 293.0
+
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+
+# (n, precision, geometry, device, artificial stress, particle shift): the CLI's defaults and options
+BENCH_CASES = [(10000, "float32", "axisymmetric", "cpu", 0.0, 0.0), (16, "float64", "axisymmetric", "cpu", 0.0, 0.0),
+               (100000, "float64", "plane_strain", "cuda:0", 0.3, 0.1),
+               (4000000, "float32", "axisymmetric", "cuda:0", 0, 0)]
+
+
+@pytest.mark.parametrize("n,precision,geometry,device,art,shift", BENCH_CASES)
+def test_bench_sph_scene_is_the_template(n, precision, geometry, device, art, shift):
+    import math
+
+    bs = tool("bench_sph")
+    side = max(4, round(math.sqrt(n)))
+    text = BENCH_SPH.format(n=n, geometry=geometry, precision=precision, device=device, h_factor=bs.H_FACTOR,
+                            art_stress=repr(float(art)), shift=repr(float(shift)), yield_stress=bs.YIELD,
+                            lx=repr(side * bs.SPACING), ly=repr(side * bs.SPACING), spacing=bs.SPACING,
+                            speed=bs.SPEED)
+    built, length = bs.block_builder(n, precision, geometry, device, art, shift)
+    assert same(built, text) and length == side * bs.SPACING
+
+
+BENCH_WILKINS = """
+[scene]
+name = "bench_wilkins"
+geometry = "{geometry}"
+end_time = 1.0
+precision = "{precision}"
+device = "{device}"
+[output]
+dir = "out/bench_wilkins"
+[[material]]
+name = "steel"
+source = "the study's Taylor steel"
+density = 7860.0
+shear_modulus = 81.4e9
+eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
+strength = {{ type = "perfectly_plastic", yield_stress = 1.2e9 }}
+[[body]]
+name = "block"
+material = "steel"
+method = "wilkins"
+mesh = "quad"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
+spacing = {spacing}
+velocity = [-400.0, 0.0]
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("n,precision,geometry,device", [c[:4] for c in BENCH_CASES])
+def test_bench_wilkins_scene_is_the_template(n, precision, geometry, device):
+    import math
+
+    bw = tool("bench_wilkins")
+    side = max(4, round(math.sqrt(n))) * bw.SPACING
+    text = BENCH_WILKINS.format(geometry=geometry, precision=precision, device=device, side=repr(side),
+                                spacing=bw.SPACING)
+    assert same(bw.block_builder(n, precision, geometry, device), text)
+
+
+BENCH_BATCHED = """
+[scene]
+name = "bench_batched"
+geometry = "axisymmetric"
+end_time = {end}
+precision = "{precision}"
+device = "{device}"
+
+[physics]
+thermal = true
+
+[output]
+history_every = {hist}
+
+[[material]]
+library = "copper_ofhc"
+
+[[body]]
+name = "p"
+material = "copper_ofhc"
+method = "sph"
+shape = {{ type = "disk", center = [5.0e-6, 0.0], radius = 5.0e-6 }}
+spacing = {spacing}
+velocity = [-400.0, 0.0]
+temperature = 600.0
+
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("particles,cases,precision,device,end", [(1000, 16, "float64", "cpu", 2e-9),
+                                                                   (20000, 5, "float32", "cuda:0", 1e-8)])
+def test_bench_batched_cases_are_the_template(particles, cases, precision, device, end):
+    import argparse
+    import math
+
+    from warp_impact.scene import parse_scene_dict, tomllib
+
+    bb = tool("bench_batched")
+    args = argparse.Namespace(particles=particles, cases=cases, precision=precision, end_time=end)
+    spacing = 5.0e-6 / math.sqrt(2.0 * particles / math.pi)
+    base = tomllib.loads(BENCH_BATCHED.format(end=end, precision=precision, device=device, hist=end / 10,
+                                              spacing=spacing))
+    for k, new in enumerate(bb.cases(args, device)):
+        speed = 200.0 + 400.0 * k / max(1, cases - 1)
+        temp = 300.0 + 600.0 * ((k * 7) % cases) / max(1, cases - 1)
+        assert new == parse_scene_dict(base, f"case {k}", [f"body.p.velocity=[{-speed}, 0.0]",
+                                                           f"body.p.temperature={temp}"])
+
+
+BENCH_CONDUCTION = """
+[scene]
+name = "bench_conduction"
+geometry = "plane_strain"
+end_time = 1.0
+precision = "{precision}"
+device = "{device}"
+[physics]
+thermal = {thermal}
+[numerics]
+conduction_substeps = {cap}
+[output]
+dir = "out/bench_conduction"
+[[material]]
+name = "steel"
+source = "the study's Taylor steel; thermal constants of a carbon steel, conductivity scaled by the benchmark"
+density = 7860.0
+shear_modulus = 81.4e9
+eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
+strength = {{ type = "perfectly_plastic", yield_stress = 1.2e9 }}
+thermal = {{ specific_heat = 477.0, conductivity = {k}, taylor_quinney = 0.9 }}
+[[body]]
+name = "block"
+material = "steel"
+method = "{method}"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
+spacing = {spacing}
+velocity = [-400.0, 0.0]
+temperature = 800.0
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("method", ["sph", "wilkins"])
+def test_bench_conduction_scenes_are_the_template(method):
+    import math
+
+    bc = tool("bench_conduction")
+    # main()'s cases: mechanical, heating, conduction at r = 0.5 and 4 with cap 8 and 1
+    runs = [("false", 50.0, 8), ("true", 0.0, 8)] + [("true", bc.conductivity_for_ratio(r, method), cap)
+                                                      for r in (0.5, 4.0) for cap in (8, 1)]
+    for n, precision, device in ((1e4, "float64", "cpu"), (64, "float32", "cuda:0")):
+        for thermal, k, cap in runs:
+            text = BENCH_CONDUCTION.format(precision=precision, device=device, thermal=thermal, cap=cap, k=k,
+                                           method=method, side=math.sqrt(n) * bc.SPACING, spacing=bc.SPACING)
+            assert same(bc.block_builder(method, n, precision, device, thermal, k, cap), text)
+
+
+BENCH_CONTACT_HEAT = """
+[scene]
+name = "bench_contact_heat"
+geometry = "plane_strain"
+end_time = 1.0
+precision = "{precision}"
+device = "{device}"
+[physics]
+thermal = {thermal}
+[output]
+dir = "out/bench_contact_heat"
+[[material]]
+library = "steel_1045"
+strength = {{ type = "perfectly_plastic", yield_stress = 553.1e6 }}   # JC's A: no temperature without thermal
+[[body]]
+name = "left"
+material = "steel_1045"
+method = "{left}"
+shape = {{ type = "rectangle", origin = [{ox}, 0.0], size = [{side}, {side}] }}
+spacing = {spacing}
+velocity = [400.0, 0.0]
+temperature = 800.0
+[[body]]
+name = "right"
+material = "steel_1045"
+method = "{right}"
+shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
+spacing = {spacing}
+temperature = 600.0
+"""
+
+
+@pytest.mark.parametrize("pair", ["sph-sph", "sph-wilkins", "wilkins-wilkins"])
+def test_bench_contact_heat_scenes_are_the_template(pair):
+    import math
+
+    bh = tool("bench_contact_heat")
+    left, right = pair.split("-")
+    for n, precision, device in ((1e4, "float64", "cpu"), (64, "float32", "cuda:0")):
+        for case in ("thermal_off", "heating_only", "heat_none", "heat_perfect"):
+            side = math.sqrt(n / 2) * bh.SPACING
+            text = BENCH_CONTACT_HEAT.format(precision=precision, device=device,
+                                             thermal="false" if case == "thermal_off" else "true", left=left,
+                                             right=right, ox=-side, side=side, spacing=bh.SPACING)
+            if case == "heat_none":
+                text += '[[contact]]\nbodies = ["left", "right"]\nheat = "none"\n'
+            over = ["material.steel_1045.thermal.conductivity=0.0"] if case == "heating_only" else []
+            assert same(bh.pair_builder(pair, n, precision, device, case), text, over)
+
+
+ACCURACY_COST = """
+[scene]
+name = "{name}"
+geometry = "plane_strain"
+end_time = {end}
+precision = "{precision}"
+[physics]
+thermal = {thermal}
+contact = "{contact}"
+[output]
+every = 0
+[[material]]
+name = "m"
+source = "test material: K = 160 GPa, G = 80 GPa, rho = 7800 kg/m3 (steel-like round values)"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
+strength = {{ type = "elastic" }}
+thermal = {{ specific_heat = 500.0, conductivity = {k} }}
+[[body]]
+name = "b"
+material = "m"
+method = "{method}"
+mesh = "{mesh}"
+shape = {{ type = "rectangle", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}
+spacing = {dx}
+velocity = [{vx}, 0.0]
+temperature = 300.0
+"""
+ACCURACY_COST_WALL = """
+[[boundary]]
+type = "rigid_wall"
+point = [{px}, {py}]
+normal = [{nx}, {ny}]
+"""
+
+
+def accuracy_cost_text(precision, method, mesh, dx, origin, size, vx=0.0, end=1e-6, thermal="false", contact="off",
+                       walls=()):
+    text = ACCURACY_COST.format(name="accuracy_cost", end=end, precision=precision, thermal=thermal,
+                                contact=contact, k=4.7e4, method=method, mesh=mesh, ox=origin[0], oy=origin[1],
+                                lx=size[0], ly=size[1], dx=dx, vx=vx)
+    return text + "".join(ACCURACY_COST_WALL.format(px=w[0], py=w[1], nx=w[2], ny=w[3]) for w in walls)
+
+
+def test_accuracy_cost_scenes_are_the_template():
+    ac = tool("accuracy_cost")
+    h, half = 2.0e-3, 7 * ac.SIGMA0
+    walls = [(0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, h, 0.0, -1.0)]
+    for method, mesh in (("sph", "quad"), ("wilkins", "quad"), ("wilkins", "triangle"), ("wilkins", "polygon")):
+        for precision in ("float64", "float32"):
+            for dx in (0.5e-3, 0.25e-3, 0.125e-3):  # wave
+                wave = ((0.0, 0.0), (40e-3, h))
+                assert same(ac._builder(precision, method, mesh, dx, *wave, vx=-1.0, end=6e-6, contact="auto",
+                                        walls=walls),
+                            accuracy_cost_text(precision, method, mesh, dx, *wave, vx=-1.0, end=6e-6, contact="auto",
+                                               walls=walls))
+            for dx in (2e-6, 1e-6, 0.5e-6):  # conduction
+                spot = ((-half, -half), (2 * half, 2 * half))
+                assert same(ac._builder(precision, method, mesh, dx, *spot, end=1.0, thermal=True),
+                            accuracy_cost_text(precision, method, mesh, dx, *spot, end=1.0, thermal="true"))
+
+
+def contact_corner_text(mode, corner, master):
+    """The old tools/contact_corner.py scene's text."""
+    spacing = 0.25e-3
+    if mode == "edge":
+        shape, mesh = '{ type = "rectangle", origin = [-1e-3, 0.0], size = [2e-3, 1.5e-3] }', "quad"
+    else:
+        shape, mesh = ('{ type = "polygon", vertices = [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]] }',
+                       "triangle")
+    return f"""
+[scene]
+name = "punch_{mode}_{corner}"
+geometry = "plane_strain"
+end_time = 1e-6
+precision = "float64"
+device = "auto"
+[physics]
+strength = true
+[output]
+dir = "out/punch"
+[[material]]
+name = "steel"
+source = "round numbers of a steel"
+density = 7800.0
+shear_modulus = 80.0e9
+eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
+strength = {{ type = "perfectly_plastic", yield_stress = 0.5e9 }}
+[[body]]
+name = "punch"
+material = "steel"
+method = "wilkins"
+mesh = "{mesh}"
+shape = {shape}
+spacing = {spacing}
+velocity = [0.0, -100.0]
+[[body]]
+name = "block"
+material = "steel"
+method = "wilkins"
+shape = {{ type = "rectangle", origin = [-4e-3, -2e-3], size = [8e-3, 2e-3] }}
+spacing = {spacing}
+[[contact]]
+bodies = ["punch", "block"]
+corner = "{corner}"
+master = "{master}"
+"""
+
+
+@pytest.mark.parametrize("master", ["", "block"])
+@pytest.mark.parametrize("mode", ["edge", "corner"])
+@pytest.mark.parametrize("corner", ["study", "johnson"])
+def test_contact_corner_scene_is_the_template(mode, corner, master):
+    assert same(tool("contact_corner").builder(mode, corner, master), contact_corner_text(mode, corner, master))

@@ -1,4 +1,4 @@
-"""Helpers shared by tools/bench_sph.py and tools/bench_neighbors.py.
+"""Helpers shared by tools/bench_sph.py, bench_neighbors.py and the other benchmarks.
 
 Importing this module
 - makes ``warp_impact`` (and its ``warp_impact.kernels``, which lives in the
@@ -55,6 +55,17 @@ def _ensure_package():
 
 
 _ensure_package()
+
+# The study's Taylor steel (Wilkins & Guinan 1973; EOS: Steinberg (1996) stainless steel 304): the [[material]]
+# keys the benchmark scenes share (each adds its source, strength and thermal table).
+TAYLOR_STEEL = dict(density=7860.0, shear_modulus=81.4e9,
+                    eos={"type": "mie_gruneisen", "c0": 4570.0, "s": 1.49, "gamma0": 1.93})
+
+
+def rect(ox, oy, lx, ly):
+    """A rectangle shape table."""
+    return {"type": "rectangle", "origin": [ox, oy], "size": [lx, ly]}
+
 
 # Peak DRAM bandwidth (bytes/s) by device name. Matched in order; the first hit wins.
 PEAK_BANDWIDTH = (

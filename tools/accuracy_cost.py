@@ -37,7 +37,8 @@ if hasattr(wp, "LOG_WARNING"):
     wp.config.log_level = wp.LOG_WARNING
 
 from warp_impact.runner import run_scene  # noqa: E402
-from warp_impact.scene import load_scene, parse_scene_text  # noqa: E402
+import warp_impact as wi  # noqa: E402
+from warp_impact.scene import load_scene  # noqa: E402
 from warp_impact.solver import Solver  # noqa: E402
 
 TAYLOR_EXPERIMENT = 19.76e-3  # m, 252 m/s (Wilkins & Guinan 1973, as quoted by the study)
@@ -53,50 +54,27 @@ SIGMA0 = 6e-6
 # on a GPU the wall time (the host waits for the device).
 TIME_LABEL = {"cpu_time_s": "CPU time of the stepping loop (s)", "wall_time_s": "wall time of the stepping loop (s)"}
 
-SCENE = """
-[scene]
-name = "{name}"
-geometry = "plane_strain"
-end_time = {end}
-precision = "{precision}"
-[physics]
-thermal = {thermal}
-contact = "{contact}"
-[output]
-every = 0
-[[material]]
-name = "m"
-source = "test material: K = 160 GPa, G = 80 GPa, rho = 7800 kg/m3 (steel-like round values)"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
-strength = {{ type = "elastic" }}
-thermal = {{ specific_heat = 500.0, conductivity = {k} }}
-[[body]]
-name = "b"
-material = "m"
-method = "{method}"
-mesh = "{mesh}"
-shape = {{ type = "rectangle", origin = [{ox}, {oy}], size = [{lx}, {ly}] }}
-spacing = {dx}
-velocity = [{vx}, 0.0]
-temperature = 300.0
-"""
-
-WALL = """
-[[boundary]]
-type = "rigid_wall"
-point = [{px}, {py}]
-normal = [{nx}, {ny}]
-"""
+TEST_MATERIAL = dict(source="test material: K = 160 GPa, G = 80 GPa, rho = 7800 kg/m3 (steel-like round values)",
+                     density=RHO, shear_modulus=G_SHEAR, eos={"type": "linear", "bulk_modulus": K_BULK},
+                     strength={"type": "elastic"})
 
 
-def _scene(precision, method, mesh, dx, origin, size, vx=0.0, end=1e-6, thermal="false", contact="off", walls=()):
-    text = SCENE.format(name="accuracy_cost", end=end, precision=precision, thermal=thermal, contact=contact,
-                        k=K_HEAT, method=method, mesh=mesh, ox=origin[0], oy=origin[1], lx=size[0], ly=size[1],
-                        dx=dx, vx=vx)
-    text += "".join(WALL.format(px=w[0], py=w[1], nx=w[2], ny=w[3]) for w in walls)
-    return parse_scene_text(text, "<accuracy_cost>")
+def _builder(precision, method, mesh, dx, origin, size, vx=0.0, end=1e-6, thermal=False, contact="off", walls=()):
+    """A block "b" of the test material (warp_impact.Scene) at 300 K moving along x at vx; walls: rigid walls
+    (px, py, nx, ny)."""
+    s = wi.Scene("accuracy_cost", geometry="plane_strain", end_time=end, precision=precision)
+    s.physics(thermal=thermal, contact=contact)
+    s.output(every=0)
+    s.material("m", **TEST_MATERIAL, thermal={"specific_heat": CP, "conductivity": K_HEAT})
+    s.body("b", material="m", method=method, mesh=mesh, spacing=dx, velocity=[vx, 0.0], temperature=300.0,
+           shape={"type": "rectangle", "origin": list(origin), "size": list(size)})
+    for w in walls:
+        s.boundary("rigid_wall", point=[w[0], w[1]], normal=[w[2], w[3]])
+    return s
+
+
+def _scene(*args, **kw):
+    return _builder(*args, **kw).resolved()
 
 
 def _elements(solver):
@@ -146,7 +124,7 @@ def wave(device, precision, method, mesh, dx):
 
 def conduction(device, precision, method, mesh, dx):
     half = 7 * SIGMA0
-    scene = _scene(precision, method, mesh, dx, (-half, -half), (2 * half, 2 * half), end=1.0, thermal="true")
+    scene = _scene(precision, method, mesh, dx, (-half, -half), (2 * half, 2 * half), end=1.0, thermal=True)
     s = Solver(scene, device)
     sset = s.p or s.mesh
     if s.p:

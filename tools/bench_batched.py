@@ -42,45 +42,26 @@ import _bench_common as bc  # noqa: F401  (makes warp_impact importable, quiets 
 # this benchmark times them anyway
 os.environ.setdefault("WARP_IMPACT_CUDA_BATCH", "1")
 
-SCENE = """
-[scene]
-name = "bench_batched"
-geometry = "axisymmetric"
-end_time = {end}
-precision = "{precision}"
-device = "{device}"
 
-[physics]
-thermal = true
+def particle_builder(end, precision, device, hist, spacing):
+    """The cases' scene (a warp_impact.Scene): a hot copper disk moving onto a rigid wall at x = 0 (axisymmetric:
+    a sphere)."""
+    import warp_impact as wi
 
-[output]
-history_every = {hist}
-
-[[material]]
-library = "copper_ofhc"
-
-[[body]]
-name = "p"
-material = "copper_ofhc"
-method = "sph"
-shape = {{ type = "disk", center = [5.0e-6, 0.0], radius = 5.0e-6 }}
-spacing = {spacing}
-velocity = [-400.0, 0.0]
-temperature = 600.0
-
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+    s = wi.Scene("bench_batched", geometry="axisymmetric", end_time=end, precision=precision, device=device)
+    s.physics(thermal=True)
+    s.output(history_every=hist)
+    s.material(library="copper_ofhc")
+    s.body("p", material="copper_ofhc", method="sph", spacing=spacing, velocity=[-400.0, 0.0], temperature=600.0,
+           shape={"type": "disk", "center": [5.0e-6, 0.0], "radius": 5.0e-6})
+    return s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
 
 
 def cases(args, device):
-    from warp_impact.scene import parse_scene_dict, tomllib
+    from warp_impact.scene import parse_scene_dict
 
     spacing = 5.0e-6 / math.sqrt(2.0 * args.particles / math.pi)
-    base = tomllib.loads(SCENE.format(end=args.end_time, precision=args.precision, device=device,
-                                      hist=args.end_time / 10, spacing=spacing))
+    base = particle_builder(args.end_time, args.precision, device, args.end_time / 10, spacing).to_dict()
     out = []
     for k in range(args.cases):
         speed = 200.0 + 400.0 * k / max(1, args.cases - 1)

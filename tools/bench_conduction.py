@@ -29,46 +29,28 @@ import time
 import _bench_common as bc  # noqa: F401  (makes warp_impact importable, quiets Warp)
 import warp as wp
 
+import warp_impact as wi
 from warp_impact.kernels import clock as kc
 from warp_impact.kernels import thermal as kt
-from warp_impact.scene import parse_scene_text
 from warp_impact.solver import Solver
 
 SPACING = 1.0e-7
-SCENE = """
-[scene]
-name = "bench_conduction"
-geometry = "plane_strain"
-end_time = 1.0
-precision = "{precision}"
-device = "{device}"
-[physics]
-thermal = {thermal}
-[numerics]
-conduction_substeps = {cap}
-[output]
-dir = "out/bench_conduction"
-[[material]]
-name = "steel"
-source = "the study's Taylor steel; thermal constants of a carbon steel, conductivity scaled by the benchmark"
-density = 7860.0
-shear_modulus = 81.4e9
-eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
-strength = {{ type = "perfectly_plastic", yield_stress = 1.2e9 }}
-thermal = {{ specific_heat = 477.0, conductivity = {k}, taylor_quinney = 0.9 }}
-[[body]]
-name = "block"
-material = "steel"
-method = "{method}"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
-spacing = {spacing}
-velocity = [-400.0, 0.0]
-temperature = 800.0
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+
+
+def block_builder(method, n, precision, device, thermal, k, cap):
+    """The benchmark's scene (a warp_impact.Scene): a hot square block of ~n particles or cells moving onto a
+    rigid wall; thermal: "true" / "false"; k: the conductivity; cap: [numerics] conduction_substeps."""
+    side = math.sqrt(n) * SPACING
+    s = wi.Scene("bench_conduction", geometry="plane_strain", end_time=1.0, precision=precision, device=device)
+    s.physics(thermal=thermal == "true")
+    s.numerics(conduction_substeps=cap)
+    s.output(dir="out/bench_conduction")
+    s.material("steel", source="the study's Taylor steel; thermal constants of a carbon steel, conductivity scaled by "
+               "the benchmark", **bc.TAYLOR_STEEL, strength={"type": "perfectly_plastic", "yield_stress": 1.2e9},
+               thermal={"specific_heat": 477.0, "conductivity": k, "taylor_quinney": 0.9})
+    s.body("block", material="steel", method=method, shape=bc.rect(0.0, 0.0, side, side), spacing=SPACING,
+           velocity=[-400.0, 0.0], temperature=800.0)
+    return s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
 
 
 def conductivity_for_ratio(r, method):
@@ -85,10 +67,7 @@ def best(repeat, *args, **kw):
 
 
 def run(method, n, precision, device, thermal, k, cap, t_span=None, steps=100):
-    side = math.sqrt(n) * SPACING
-    text = SCENE.format(precision=precision, device=device, thermal=thermal, cap=cap, k=k, method=method,
-                        side=side, spacing=SPACING)
-    s = Solver(parse_scene_text(text, "<bench_conduction>"), device)
+    s = Solver(block_builder(method, n, precision, device, thermal, k, cap).resolved(), device)
     s.prime()
     dt0 = float(s.clock.numpy()[1]) or s.dt_estimate
     s.advance_to(5 * dt0)  # warm-up: graph captured, kernels loaded

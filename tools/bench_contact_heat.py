@@ -26,51 +26,35 @@ import time
 import _bench_common as bc  # noqa: F401  (makes warp_impact importable, quiets Warp)
 import warp as wp
 
-from warp_impact.scene import parse_scene_text
+import warp_impact as wi
 from warp_impact.solver import Solver
 
 SPACING = 1.0e-7
-SCENE = """
-[scene]
-name = "bench_contact_heat"
-geometry = "plane_strain"
-end_time = 1.0
-precision = "{precision}"
-device = "{device}"
-[physics]
-thermal = {thermal}
-[output]
-dir = "out/bench_contact_heat"
-[[material]]
-library = "steel_1045"
-strength = {{ type = "perfectly_plastic", yield_stress = 553.1e6 }}   # JC's A: no temperature without thermal
-[[body]]
-name = "left"
-material = "steel_1045"
-method = "{left}"
-shape = {{ type = "rectangle", origin = [{ox}, 0.0], size = [{side}, {side}] }}
-spacing = {spacing}
-velocity = [400.0, 0.0]
-temperature = 800.0
-[[body]]
-name = "right"
-material = "steel_1045"
-method = "{right}"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
-spacing = {spacing}
-temperature = 600.0
-"""
+
+
+def pair_builder(pair, n, precision, device, case):
+    """The case's scene (a warp_impact.Scene): block "left" (800 K) at 400 m/s into block "right" (600 K),
+    side by side along x, ~n/2 particles or cells each; pair: "left-right" methods."""
+    left, right = pair.split("-")
+    side = math.sqrt(n / 2) * SPACING
+    s = wi.Scene("bench_contact_heat", geometry="plane_strain", end_time=1.0, precision=precision, device=device)
+    s.physics(thermal=case != "thermal_off")
+    s.output(dir="out/bench_contact_heat")
+    s.material(library="steel_1045",  # JC's A: no temperature without thermal
+               strength={"type": "perfectly_plastic", "yield_stress": 553.1e6})
+    s.body("left", material="steel_1045", method=left, shape=bc.rect(-side, 0.0, side, side), spacing=SPACING,
+           velocity=[400.0, 0.0], temperature=800.0)
+    s.body("right", material="steel_1045", method=right, shape=bc.rect(0.0, 0.0, side, side), spacing=SPACING,
+           temperature=600.0)
+    if case == "heat_none":
+        s.contact(["left", "right"], heat="none")
+    if case == "heating_only":
+        s.set("material.steel_1045.thermal.conductivity=0.0")
+    return s
 
 
 def run(pair, n, precision, device, case, steps):
-    left, right = pair.split("-")
-    side = math.sqrt(n / 2) * SPACING
-    text = SCENE.format(precision=precision, device=device, thermal="false" if case == "thermal_off" else "true",
-                        left=left, right=right, ox=-side, side=side, spacing=SPACING)
-    if case == "heat_none":
-        text += '[[contact]]\nbodies = ["left", "right"]\nheat = "none"\n'
-    over = ["material.steel_1045.thermal.conductivity=0.0"] if case == "heating_only" else []
-    s = Solver(parse_scene_text(text, "<bench_contact_heat>", over), device)
+    s = Solver(pair_builder(pair, n, precision, device, case).resolved(), device)
     s.prime()
     dt0 = float(s.clock.numpy()[1]) or s.dt_estimate
     s.advance_to(20 * dt0)  # warm-up: graph captured, kernels loaded, the contact in force

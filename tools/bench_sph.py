@@ -19,7 +19,7 @@ K >= --min-steps (3); a loop that came out shorter than --min-time is
 repeated (twice at most) with K scaled to the measured rate. Defaults: sizes
 1e4,1e5 on CPU, 1e4,1e5,1e6,4e6 on CUDA; both precisions; axisymmetric.
 
-The problem is a real scene text: a square steel block of N particles
+The problem is a real scene (built with warp_impact.Scene): a square steel block of N particles
 (spacing 0.1 mm, side sqrt(N) x 0.1 mm, Mie-Gruneisen steel, perfectly
 plastic Y = 1.2 GPa, G = 81.4 GPa) against a rigid wall at x = 0, end_time
 1 s (never reached). With ``--flow impact`` (the scene as written) the block
@@ -107,7 +107,7 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from warp_impact.kernels import sph as ks  # noqa: E402
-from warp_impact.scene import parse_scene_text  # noqa: E402
+import warp_impact as wi  # noqa: E402
 from warp_impact.solver import Solver  # noqa: E402
 
 SPACING = 1.0e-4  # m
@@ -115,61 +115,28 @@ SPEED = 400.0  # m/s
 YIELD = 1.2e9  # Pa
 H_FACTOR = 1.3
 
-SCENE = """
-[scene]
-name = "bench_sph_{n}"
-geometry = "{geometry}"
-end_time = 1.0                   # s: never reached by the benchmark
-precision = "{precision}"
-device = "{device}"
-cfl = 0.3
-
-[physics]
-strength = true
-thermal = false
-contact = "auto"
-
-[output]
-dir = "out/bench_sph"
-
-[numerics]
-artificial_viscosity = {{ linear = 1.0, quadratic = 2.0 }}
-smoothing_length = {h_factor}
-singular_guard = 1e-6
-artificial_stress = {art_stress}
-particle_shift = {shift}
-
-[[material]]
-name = "steel"
-source = "steel of the Taylor test (Wilkins & Guinan 1973); EOS Steinberg (1996) stainless steel 304"
-density = 7860.0
-shear_modulus = 81.4e9
-eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
-strength = {{ type = "perfectly_plastic", yield_stress = {yield_stress} }}
-
-[[body]]
-name = "block"
-material = "steel"
-method = "sph"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{lx}, {ly}] }}
-spacing = {spacing}
-velocity = [-{speed}, 0.0]
-temperature = 293.0
-
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+def block_builder(n: int, precision: str, geometry: str, device: str, art_stress: float = 0.0, shift: float = 0.0):
+    """The benchmark's scene (a warp_impact.Scene): a square block of ~n particles moving onto a rigid wall at
+    x = 0; and the block's side (m)."""
+    side = max(4, round(math.sqrt(n)))
+    s = wi.Scene(f"bench_sph_{n}", geometry=geometry, end_time=1.0,  # s: never reached by the benchmark
+                 precision=precision, device=device, cfl=0.3)
+    s.physics(strength=True, thermal=False, contact="auto")
+    s.output(dir="out/bench_sph")
+    s.numerics(artificial_viscosity={"linear": 1.0, "quadratic": 2.0}, smoothing_length=H_FACTOR, singular_guard=1e-6,
+               artificial_stress=float(art_stress), particle_shift=float(shift))
+    s.material("steel", source="steel of the Taylor test (Wilkins & Guinan 1973); EOS Steinberg (1996) stainless "
+               "steel 304", **bc.TAYLOR_STEEL, strength={"type": "perfectly_plastic", "yield_stress": YIELD})
+    s.body("block", material="steel", method="sph", shape=bc.rect(0.0, 0.0, side * SPACING, side * SPACING),
+           spacing=SPACING, velocity=[-SPEED, 0.0], temperature=293.0)
+    s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
+    return s, side * SPACING
 
 
 def block_scene(n: int, precision: str, geometry: str, device: str, art_stress: float = 0.0, shift: float = 0.0):
-    side = max(4, round(math.sqrt(n)))
-    text = SCENE.format(n=n, geometry=geometry, precision=precision, device=device, h_factor=H_FACTOR,
-                        art_stress=repr(float(art_stress)), shift=repr(float(shift)),
-                        yield_stress=YIELD, lx=repr(side * SPACING), ly=repr(side * SPACING), spacing=SPACING,
-                        speed=SPEED)
-    return parse_scene_text(text, f"<bench_sph N={n}>"), side * SPACING
+    """The resolved scene of :func:`block_builder`, and the block's side (m)."""
+    s, side = block_builder(n, precision, geometry, device, art_stress, shift)
+    return s.resolved(), side
 
 
 def set_upsetting(solver: Solver, side: float, axisym: bool):

@@ -21,47 +21,28 @@ import _bench_common as bc  # noqa: F401  (makes warp_impact importable, quiets 
 import numpy as np
 import warp as wp
 
+import warp_impact as wi
 from warp_impact.kernels import sph as ks
-from warp_impact.scene import parse_scene_text
 from warp_impact.solver import Solver
 
 SPACING = 1.0e-4
-SCENE = """
-[scene]
-name = "bench_wilkins"
-geometry = "{geometry}"
-end_time = 1.0
-precision = "{precision}"
-device = "{device}"
-[output]
-dir = "out/bench_wilkins"
-[[material]]
-name = "steel"
-source = "the study's Taylor steel"
-density = 7860.0
-shear_modulus = 81.4e9
-eos = {{ type = "mie_gruneisen", c0 = 4570.0, s = 1.49, gamma0 = 1.93 }}
-strength = {{ type = "perfectly_plastic", yield_stress = 1.2e9 }}
-[[body]]
-name = "block"
-material = "steel"
-method = "wilkins"
-mesh = "quad"
-shape = {{ type = "rectangle", origin = [0.0, 0.0], size = [{side}, {side}] }}
-spacing = {spacing}
-velocity = [-400.0, 0.0]
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+
+
+def block_builder(n, precision, geometry, device):
+    """The benchmark's scene (a warp_impact.Scene): a square block of ~n quad cells moving onto a rigid wall."""
+    side = max(4, round(math.sqrt(n))) * SPACING
+    s = wi.Scene("bench_wilkins", geometry=geometry, end_time=1.0, precision=precision, device=device)
+    s.output(dir="out/bench_wilkins")
+    s.material("steel", source="the study's Taylor steel", **bc.TAYLOR_STEEL,
+               strength={"type": "perfectly_plastic", "yield_stress": 1.2e9})
+    s.body("block", material="steel", method="wilkins", mesh="quad", shape=bc.rect(0.0, 0.0, side, side),
+           spacing=SPACING, velocity=[-400.0, 0.0])
+    return s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
 
 
 def run_case(n, precision, geometry, device, min_time):
-    side = max(4, round(math.sqrt(n))) * SPACING
-    text = SCENE.format(geometry=geometry, precision=precision, device=device, side=repr(side), spacing=SPACING)
     t0 = time.perf_counter()
-    s = Solver(parse_scene_text(text, f"<bench_wilkins N={n}>"), device)
+    s = Solver(block_builder(n, precision, geometry, device).resolved(), device)
     s.prime()
     c = s.clock.numpy()
     c[ks.T_STOP] = 1.0

@@ -17,52 +17,30 @@ import time
 SPACING = 0.25e-3
 
 
-def scene(mode, corner, master):
-    from warp_impact.scene import parse_scene_text
+def builder(mode, corner, master):
+    """The punch (edge-first: a rectangle of quads; corner-first: a square on its corner, of triangles) over the
+    block, a warp_impact.Scene; corner, master: the [[contact]] keys ("" master: the symmetric two passes)."""
+    import warp_impact as wi
 
     if mode == "edge":
-        shape, mesh = '{ type = "rectangle", origin = [-1e-3, 0.0], size = [2e-3, 1.5e-3] }', "quad"
+        shape, mesh = {"type": "rectangle", "origin": [-1e-3, 0.0], "size": [2e-3, 1.5e-3]}, "quad"
     else:
-        shape, mesh = ('{ type = "polygon", vertices = [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]] }',
-                       "triangle")
-    text = f"""
-[scene]
-name = "punch_{mode}_{corner}"
-geometry = "plane_strain"
-end_time = 1e-6
-precision = "float64"
-device = "auto"
-[physics]
-strength = true
-[output]
-dir = "out/punch"
-[[material]]
-name = "steel"
-source = "round numbers of a steel"
-density = 7800.0
-shear_modulus = 80.0e9
-eos = {{ type = "linear", bulk_modulus = 160.0e9 }}
-strength = {{ type = "perfectly_plastic", yield_stress = 0.5e9 }}
-[[body]]
-name = "punch"
-material = "steel"
-method = "wilkins"
-mesh = "{mesh}"
-shape = {shape}
-spacing = {SPACING}
-velocity = [0.0, -100.0]
-[[body]]
-name = "block"
-material = "steel"
-method = "wilkins"
-shape = {{ type = "rectangle", origin = [-4e-3, -2e-3], size = [8e-3, 2e-3] }}
-spacing = {SPACING}
-[[contact]]
-bodies = ["punch", "block"]
-corner = "{corner}"
-master = "{master}"
-"""
-    return parse_scene_text(text, f"<punch {mode} {corner}>")
+        shape = {"type": "polygon", "vertices": [[0.0, 0.0], [1e-3, 1e-3], [0.0, 2e-3], [-1e-3, 1e-3]]}
+        mesh = "triangle"
+    s = wi.Scene(f"punch_{mode}_{corner}", geometry="plane_strain", end_time=1e-6, precision="float64", device="auto")
+    s.physics(strength=True)
+    s.output(dir="out/punch")
+    s.material("steel", source="round numbers of a steel", density=7800.0, shear_modulus=80.0e9,
+               eos={"type": "linear", "bulk_modulus": 160.0e9},
+               strength={"type": "perfectly_plastic", "yield_stress": 0.5e9})
+    s.body("punch", material="steel", method="wilkins", mesh=mesh, shape=shape, spacing=SPACING, velocity=[0.0, -100.0])
+    s.body("block", material="steel", method="wilkins", spacing=SPACING,
+           shape={"type": "rectangle", "origin": [-4e-3, -2e-3], "size": [8e-3, 2e-3]})
+    return s.contact(["punch", "block"], corner=corner, master=master)
+
+
+def scene(mode, corner, master):
+    return builder(mode, corner, master).resolved()
 
 
 def run(mode, corner, master, device):
