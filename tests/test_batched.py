@@ -18,11 +18,11 @@ import sys
 import numpy as np
 import pytest
 
-from test_sweep import BASE, physics_rows, write
+from test_sweep import physics_rows, tiny_particle, write
 from warp_impact.batch import CUDA_ENV, Batch, check
 from warp_impact.cli import main
 from warp_impact.runner import run_scene, run_scenes
-from warp_impact.scene import SceneError, parse_scene_dict, tomllib
+from warp_impact.scene import SceneError, parse_scene_dict
 from warp_impact.sweep import KILL_ENV, load_sweep, run_sweep
 
 # 3 speeds x 2 zipped sizes (about 200 and 450 particles) = 6 cases; the temperature and end time vary too
@@ -72,7 +72,7 @@ TIMING = ("wall_time_s", "throughput", "batch")
 
 
 def scenes(overrides, device):
-    base = tomllib.loads(BASE)
+    base = tiny_particle().to_dict()
     return [parse_scene_dict(base, f"case {k}", o + ["output.every=0", f"scene.device={json.dumps(device)}"])
             for k, o in enumerate(overrides)]
 
@@ -259,21 +259,17 @@ def test_zero_steps_at_a_stop_change_nothing(device):
         assert np.array_equal(states[0][k], states[1][k], equal_nan=True), k
 
 
+def held_and_hot():
+    """The sweeps' base scene with a region of the particle held at 900 K and a hot spot at 1200 K."""
+    s = tiny_particle()
+    s.boundary("fixed", body="p", region={"type": "rectangle", "origin": [1.5e-6, -1e-6], "size": [1e-6, 2e-6]},
+               temperature=900.0)
+    return s.initial("p", region={"type": "disk", "center": [1e-6, 0.0], "radius": 0.4e-6}, temperature=1200.0)
+
+
 def test_fixed_temperatures_and_initial_regions_stay_with_their_scene(tmp_path, device):
     """A held-temperature region and a hot initial spot of other values in each case (conduction on)."""
-    text = BASE + """
-[[boundary]]
-type = "fixed"
-body = "p"
-region = { type = "rectangle", origin = [1.5e-6, -1e-6], size = [1e-6, 2e-6] }
-temperature = 900.0
-
-[[initial]]
-body = "p"
-region = { type = "disk", center = [1e-6, 0.0], radius = 0.4e-6 }
-temperature = 1200.0
-"""
-    base = tomllib.loads(text)
+    base = held_and_hot().to_dict()
     sets = [[], ["boundary.1.temperature=600.0", "initial.0.temperature=400.0"], ["body.p.shape.radius=1.5e-6"]]
     sc = [parse_scene_dict(base, f"case {k}", s + ["output.every=0", f"scene.device={json.dumps(device)}"])
           for k, s in enumerate(sets)]

@@ -18,7 +18,7 @@ import contact_heat_scenes as chs
 from warp_impact import state as st
 from warp_impact.batch import check, merge
 from warp_impact.kernels import clock as kc
-from warp_impact.scene import load_scene, parse_scene_text
+from warp_impact.scene import load_scene
 from warp_impact.solver import Solver
 
 NODE_ARRAYS = ("x", "v", "impulse")

@@ -9,10 +9,10 @@ import h5py
 import pytest
 
 from test_batched import TIMING
-from test_sweep import BASE
+from test_sweep import tiny_particle
 from warp_impact import checkpoint
 from warp_impact.runner import run_scene, run_scenes
-from warp_impact.scene import parse_scene_dict, tomllib
+from warp_impact.scene import parse_scene_dict
 
 # two SPH impacts of other speeds, temperatures and end times, each writing frames and checkpoints
 WRITE = ["output.every=0.4e-9", "output.checkpoint_every=0.4e-9"]
@@ -43,7 +43,8 @@ def physics(summary):
 
 
 def scene_pair():
-    return [parse_scene_dict(tomllib.loads(BASE), f"case {k}", o + ['scene.device="cpu"']) for k, o in enumerate(PAIR)]
+    base = tiny_particle().to_dict()
+    return [parse_scene_dict(base, f"case {k}", o + ['scene.device="cpu"']) for k, o in enumerate(PAIR)]
 
 
 def test_a_batch_writes_each_scenes_frames_and_checkpoint_as_its_run_alone(tmp_path):

@@ -11,6 +11,7 @@ import pytest
 
 from roundoff import same_history, same_summary_values, same_totals
 from warp_impact import checkpoint
+import warp_impact as wi
 from warp_impact.cli import main
 from warp_impact.batch import Batch
 from warp_impact.solver import Solver
@@ -35,7 +36,7 @@ def test_restart_with_contact_is_bit_for_bit(tmp_path, monkeypatch, device, norm
     scene = str(Path(__file__).resolve().parents[1] / "scenarios" / "bars_rebound.toml")
     sets = ["--set", 'body.right.method="sph"']
     if normal == "penalty":
-        text = Path(scene).read_text() + '\n[[contact]]\nbodies = ["left", "right"]\nnormal = "penalty"\n'
+        text = wi.Scene.from_toml(scene).contact(["left", "right"], normal="penalty").to_toml()
         scene = str(tmp_path / "bars_penalty.toml")
         Path(scene).write_text(text)
         sets += ["--set", 'body.left.method="sph"']

@@ -1,10 +1,13 @@
 """The scene builders of the tests and tools build, through warp_impact.Scene, exactly the scenes of the TOML text
 templates they replaced: each template (kept here, and only here; sph_scenes.BLOCK stays for tests/test_fuzz.py)
 and its builder resolve to equal frozen scenes, field by field, over the parameters the tests use (and refuse
-the same scenes with the same message). Builders: tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py,
-test_metrics.py, test_contact_heat.py, test_conduction.py, test_mixture.py, hard/hard_scenes.py,
-hard/test_contact_hard.py; tools/mixture_hugoniot.py, bench_sph.py, bench_wilkins.py, bench_batched.py,
-bench_conduction.py, bench_contact_heat.py, accuracy_cost.py, contact_corner.py."""
+the same scenes with the same message).
+
+Builders: tests/sph_scenes.py, contact_scenes.py, contact_heat_scenes.py, test_metrics.py, test_contact_heat.py,
+test_conduction.py, test_mixture.py, hard/hard_scenes.py, test_sweep.py, test_batched.py; tools/mixture_hugoniot.py,
+bench_sph.py, bench_wilkins.py, bench_batched.py, bench_conduction.py, bench_contact_heat.py, accuracy_cost.py,
+contact_corner.py, pysph_taylor.py; a scenario file with a [[contact]] table added: hard/test_contact_hard.py,
+test_restart.py, tools/contact_energy.py."""
 
 import dataclasses
 
@@ -1235,3 +1238,154 @@ master = "{master}"
 @pytest.mark.parametrize("corner", ["study", "johnson"])
 def test_contact_corner_scene_is_the_template(mode, corner, master):
     assert same(tool("contact_corner").builder(mode, corner, master), contact_corner_text(mode, corner, master))
+
+
+# ---------------------------------------------------------------- tests/test_sweep.py, test_batched.py, test_driver.py
+
+SWEEP_BASE = """
+[scene]
+name = "tiny_particle"
+geometry = "plane_strain"
+end_time = 1e-9
+precision = "float64"
+device = "cpu"
+
+[physics]
+thermal = true
+
+[output]
+history_every = 0.25e-9
+
+[[material]]
+library = "copper_ofhc"
+
+[[body]]
+name = "p"
+material = "copper_ofhc"
+method = "sph"
+shape = { type = "disk", center = [1e-6, 0.0], radius = 1e-6 }
+spacing = 0.125e-6
+velocity = [-200.0, 0.0]
+temperature = 300.0
+
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+SWEEP_HELD = """
+[[boundary]]
+type = "fixed"
+body = "p"
+region = { type = "rectangle", origin = [1.5e-6, -1e-6], size = [1e-6, 2e-6] }
+temperature = 900.0
+
+[[initial]]
+body = "p"
+region = { type = "disk", center = [1e-6, 0.0], radius = 0.4e-6 }
+temperature = 1200.0
+"""
+
+
+def test_sweep_base_is_the_template(tmp_path):
+    """The sweeps' base scene, its file (BASE: the builder's to_toml, which the sweeps read) and the variants of
+    test_sweep.py and test_batched.py."""
+    from test_batched import held_and_hot
+    from test_sweep import BASE, tiny_particle
+    from warp_impact.api import resolved_equal
+    from warp_impact.scene import load_scene, parse_scene_dict, tomllib
+
+    assert same(tiny_particle(), SWEEP_BASE)
+    assert same(tiny_particle(wall=False), SWEEP_BASE.split("[[boundary]]")[0])
+    assert same(held_and_hot(), SWEEP_BASE + SWEEP_HELD)
+    (tmp_path / "base.toml").write_text(BASE)
+    assert resolved_equal(load_scene(tmp_path / "base.toml"), parse_scene_text(SWEEP_BASE, "<template>"))
+    # the batches' cases: the dict with --set overrides (test_batched.py, test_driver.py)
+    sets = ["body.p.velocity=[-300.0, 0.0]", "boundary.1.temperature=600.0", "output.every=0"]
+    assert parse_scene_dict(held_and_hot().to_dict(), "case 1", sets) == \
+        parse_scene_dict(tomllib.loads(SWEEP_BASE + SWEEP_HELD), "case 1", sets)
+
+
+# ---------------------------------------------------------------- a scenario with a [[contact]] table added:
+# tests/test_restart.py (bars_rebound.toml, written back as a file), tools/contact_energy.py (hard_cu_on_cu.toml)
+
+def test_scenario_with_a_contact_table_is_the_appended_text(tmp_path):
+    from pathlib import Path
+
+    from warp_impact.api import Scene, resolved_equal
+    from warp_impact.scene import load_scene
+
+    scenarios = Path(__file__).resolve().parents[1] / "scenarios"
+    bars = scenarios / "bars_rebound.toml"
+    old = tmp_path / "old.toml"
+    old.write_text(bars.read_text() + '\n[[contact]]\nbodies = ["left", "right"]\nnormal = "penalty"\n')
+    new = tmp_path / "bars_penalty.toml"
+    new.write_text(Scene.from_toml(bars).contact(["left", "right"], normal="penalty").to_toml())
+    sets = ['body.right.method="sph"', 'body.left.method="sph"', "body.left.spacing=0.25e-3"]
+    assert resolved_equal(load_scene(new, sets), load_scene(old, sets))
+
+    cu = scenarios / "hard_cu_on_cu.toml"
+    ce = tool("contact_energy")
+    for normal, across, cfl in (("penalty", 8, None), ("kinematic", 4, 0.15)):
+        sp = ce.RADIUS / across
+        sets = [f"scene.end_time={20e-9}", f"body.p.spacing={sp}", f"body.s.spacing={sp}"] + \
+            ([f"scene.cfl={cfl}"] if cfl else [])
+        text = cu.read_text() + (f'\n[[contact]]\nbodies = ["p", "s"]\nnormal = "{normal}"\n'
+                                 if normal != "kinematic" else "")
+        built = Scene.from_toml(cu, sets)
+        if normal != "kinematic":
+            built.contact(["p", "s"], normal=normal)
+        assert built.resolved() == parse_scene_text(text, str(cu), sets)
+
+
+# ---------------------------------------------------------------- tools/pysph_taylor.py
+
+PYSPH_TAYLOR = """
+[scene]
+name = "pysph_taylor"
+geometry = "plane_strain"
+end_time = {tf!r}
+precision = "{precision}"
+device = "{device}"
+cfl = {cfl!r}
+
+[physics]
+strength = true
+
+[output]
+every = 0.0
+
+[numerics]
+artificial_viscosity = {{ linear = 0.5, quadratic = 0.5 }}   # PySPH example: alpha = beta = 0.5
+
+[[material]]
+name = "pysph_taylor_steel"
+source = "PySPH examples/solid_mech/taylor_bar.py (r0, G, Yo, C, S, gamma)"
+density = 7850.0
+shear_modulus = 8.0e10
+eos = {{ type = "mie_gruneisen", c0 = 3630.0, s = 1.8, gamma0 = 1.81 }}
+strength = {{ type = "perfectly_plastic", yield_stress = 6.0e8 }}
+
+[[body]]
+name = "bar"
+material = "pysph_taylor_steel"
+method = "sph"
+shape = {{ type = "rectangle", origin = [{x0!r}, {y0!r}], size = [{lx!r}, {ly!r}] }}
+spacing = {dx!r}
+velocity = [-200.0, 0.0]
+
+[[boundary]]
+type = "rigid_wall"
+point = [0.0, 0.0]
+normal = [1.0, 0.0]
+"""
+
+
+@pytest.mark.parametrize("tf,precision,device,cfl", [(25e-6, "float64", "cpu", 0.3), (2e-7, "float32", "cuda:0", 0.1),
+                                                      (25e-6, "float64", "auto", 0.0314159)])
+def test_pysph_taylor_scene_is_the_template(tf, precision, device, cfl):
+    pt = tool("pysph_taylor")
+    dx = pt.DX
+    text = PYSPH_TAYLOR.format(tf=tf, precision=precision, device=device, cfl=cfl, dx=dx, x0=3.5 * dx,
+                               y0=-pt.BAR_HALF_WIDTH - 0.5 * dx, lx=pt.NY * dx, ly=pt.NX * dx)
+    assert same(pt.bar_builder(tf, precision, device, cfl), text)

@@ -12,41 +12,26 @@ import h5py
 import numpy as np
 import pytest
 
+import warp_impact as wi
 from warp_impact.cli import main
 from warp_impact.scene import SceneError, _parse_value
 from warp_impact.sweep import KILL_ENV, TIMING_COLUMNS, load_sweep, run_sweep, toml_value
 
-BASE = """
-[scene]
-name = "tiny_particle"
-geometry = "plane_strain"
-end_time = 1e-9
-precision = "float64"
-device = "cpu"
+def tiny_particle(wall=True):
+    """The base scene of the sweeps (a warp_impact.Scene): a copper disk of ~200 particles onto a rigid wall (none
+    with wall=False), 1 ns."""
+    s = wi.Scene("tiny_particle", geometry="plane_strain", end_time=1e-9, precision="float64", device="cpu")
+    s.physics(thermal=True)
+    s.output(history_every=0.25e-9)
+    s.material(library="copper_ofhc")
+    s.body("p", material="copper_ofhc", method="sph", shape={"type": "disk", "center": [1e-6, 0.0], "radius": 1e-6},
+           spacing=0.125e-6, velocity=[-200.0, 0.0], temperature=300.0)
+    if wall:
+        s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
+    return s
 
-[physics]
-thermal = true
 
-[output]
-history_every = 0.25e-9
-
-[[material]]
-library = "copper_ofhc"
-
-[[body]]
-name = "p"
-material = "copper_ofhc"
-method = "sph"
-shape = { type = "disk", center = [1e-6, 0.0], radius = 1e-6 }
-spacing = 0.125e-6
-velocity = [-200.0, 0.0]
-temperature = 300.0
-
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+BASE = tiny_particle().to_toml()  # the text of the sweeps' base scene file
 
 # 4 speeds x 4 temperatures x 4 zipped sizes = 64 cases of about 200 particles, 1 ns each
 SWEEP64 = """
@@ -135,7 +120,7 @@ def test_bad_sweep_files_stop_before_anything_runs(tmp_path, capsys, text, messa
 
 def test_a_case_without_a_wall_or_substrate_is_refused(tmp_path):
     f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[set]\n"physics.contact" = "off"\n',
-              BASE.split("[[boundary]]")[0])
+              tiny_particle(wall=False).to_toml())
     with pytest.raises(SceneError, match=r"\[metrics\]: case 0: no substrate body and no rigid_wall"):
         load_sweep(f)
 

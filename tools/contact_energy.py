@@ -29,15 +29,15 @@ RADIUS = 2.5e-6
 def run(normal="kinematic", position_correction=True, across=8, end=20e-9, device="cpu", cfl=None):
     import warp as wp
     from warp_impact.kernels import clock as kc
-    from warp_impact.scene import parse_scene_text
+    import warp_impact as wi
     from warp_impact.solver import Solver
 
-    text = SCENE.read_text()
-    if normal != "kinematic":
-        text += f'\n[[contact]]\nbodies = ["p", "s"]\nnormal = "{normal}"\n'
     sp = RADIUS / across
     sets = [f"scene.end_time={end}", f"body.p.spacing={sp}", f"body.s.spacing={sp}"]
-    sc = parse_scene_text(text, str(SCENE), sets + ([f"scene.cfl={cfl}"] if cfl else []))
+    scene = wi.Scene.from_toml(SCENE, sets + ([f"scene.cfl={cfl}"] if cfl else []))
+    if normal != "kinematic":
+        scene.contact(["p", "s"], normal=normal)
+    sc = scene.resolved()
     s = Solver(sc, device=device, use_graph=position_correction)
     p = s.p
     if not position_correction:

@@ -63,45 +63,22 @@ print(json.dumps({"code": "pysph " + pysph.__version__, "particles": int(bar.get
                   "final_width": float(bar.x.max() - bar.x.min()) + dx}))
 '''
 
-SCENE = """
-[scene]
-name = "pysph_taylor"
-geometry = "plane_strain"
-end_time = {tf!r}
-precision = "{precision}"
-device = "{device}"
-cfl = {cfl!r}
+def bar_builder(tf: float, precision: str, device: str, cfl: float):
+    """Our side of the problem (a warp_impact.Scene): PySPH's bar, its particle positions, onto a rigid wall at
+    x = 0."""
+    import warp_impact as wi
 
-[physics]
-strength = true
-
-[output]
-every = 0.0
-
-[numerics]
-artificial_viscosity = {{ linear = 0.5, quadratic = 0.5 }}   # PySPH example: alpha = beta = 0.5
-
-[[material]]
-name = "pysph_taylor_steel"
-source = "PySPH examples/solid_mech/taylor_bar.py (r0, G, Yo, C, S, gamma)"
-density = 7850.0
-shear_modulus = 8.0e10
-eos = {{ type = "mie_gruneisen", c0 = 3630.0, s = 1.8, gamma0 = 1.81 }}
-strength = {{ type = "perfectly_plastic", yield_stress = 6.0e8 }}
-
-[[body]]
-name = "bar"
-material = "pysph_taylor_steel"
-method = "sph"
-shape = {{ type = "rectangle", origin = [{x0!r}, {y0!r}], size = [{lx!r}, {ly!r}] }}
-spacing = {dx!r}
-velocity = [-200.0, 0.0]
-
-[[boundary]]
-type = "rigid_wall"
-point = [0.0, 0.0]
-normal = [1.0, 0.0]
-"""
+    s = wi.Scene("pysph_taylor", geometry="plane_strain", end_time=tf, precision=precision, device=device, cfl=cfl)
+    s.physics(strength=True)
+    s.output(every=0.0)
+    s.numerics(artificial_viscosity={"linear": 0.5, "quadratic": 0.5})  # PySPH example: alpha = beta = 0.5
+    s.material("pysph_taylor_steel", source="PySPH examples/solid_mech/taylor_bar.py (r0, G, Yo, C, S, gamma)",
+               density=7850.0, shear_modulus=8.0e10,
+               eos={"type": "mie_gruneisen", "c0": 3630.0, "s": 1.8, "gamma0": 1.81},
+               strength={"type": "perfectly_plastic", "yield_stress": 6.0e8})
+    s.body("bar", material="pysph_taylor_steel", method="sph", spacing=DX, velocity=[-V, 0.0],
+           shape={"type": "rectangle", "origin": [3.5 * DX, -BAR_HALF_WIDTH - 0.5 * DX], "size": [NY * DX, NX * DX]})
+    return s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
 
 
 def pysph_python(venv_dir: Path) -> Path:
@@ -132,11 +109,8 @@ def run_ours(tf: float, device: str, precision: str, cfl: float) -> dict:
         wp.config.log_level = wp.LOG_WARNING
     from warp_impact import __version__
     from warp_impact.runner import run_scene
-    from warp_impact.scene import parse_scene_text
 
-    text = SCENE.format(tf=tf, precision=precision, device=device, cfl=cfl, dx=DX, x0=3.5 * DX,
-                        y0=-BAR_HALF_WIDTH - 0.5 * DX, lx=NY * DX, ly=NX * DX)
-    scene = parse_scene_text(text, "<pysph taylor>")
+    scene = bar_builder(tf, precision, device, cfl).resolved()
     cpu = {}  # process CPU time of the stepping loop: robust to other load on a shared machine (one thread)
     with tempfile.TemporaryDirectory() as out:
         s = run_scene(scene, out, None if device == "auto" else device, progress=False,
@@ -161,11 +135,8 @@ def main(argv=None):
     for cfl in (0.3, None):
         if cfl is None:  # PySPH's dt = 1 ns at the start: dt = cfl spacing / (c + |v|), c = the longitudinal speed
             from warp_impact.materials import longitudinal_speed
-            from warp_impact.scene import parse_scene_text
 
-            m = parse_scene_text(SCENE.format(tf=a.tf, precision=a.precision, device=a.device, cfl=0.3, dx=DX,
-                                              x0=3.5 * DX, y0=-BAR_HALF_WIDTH - 0.5 * DX, lx=NY * DX, ly=NX * DX),
-                                 "<pysph taylor>").materials[0]
+            m = bar_builder(a.tf, a.precision, a.device, 0.3).resolved().materials[0]
             cfl = 1e-9 * (longitudinal_speed(m) + V) / DX
         rows.append(run_ours(a.tf, a.device, a.precision, cfl))
         print(json.dumps(rows[-1]), file=sys.stderr)
