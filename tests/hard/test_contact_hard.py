@@ -327,7 +327,7 @@ def rings_bounce_apart(tmp_path, device, method, precision, large, artificial_st
 @pytest.mark.parametrize("method", ["sph", "wilkins", "sph-penalty"])
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_rubber_rings_bounce_apart(tmp_path, device, method, precision, large):
-    """Gray, Monaghan & Swift (2001) colliding rubber rings (tests/hard/hard_scenes.py: RINGS), 5 particles or
+    """Gray, Monaghan & Swift (2001) colliding rubber rings (tests/hard/hard_scenes.py: rings_builder), 5 particles or
     cells across a ring (10 with the large flag), 170 us: SPH rings (two SPH bodies in contact, with Gray et
     al.'s artificial stress, epsilon 0.3) and Wilkins rings (polar quad meshes). 15-60 s each on this CPU: slow.
 
