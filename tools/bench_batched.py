@@ -136,7 +136,7 @@ def main():
                 t = time.perf_counter()
                 res = run_scenes(group, [tmp / f"bat{g + k}" for k in range(len(group))])
                 t_bat += time.perf_counter() - t
-                step_bat += res[0]["batch"]["wall_time_s"]
+                step_bat += res[0]["batch"]["wall_time_s"] if len(group) > 1 else res[0]["wall_time_s"]
                 bat += res
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
@@ -157,7 +157,7 @@ def main():
                        "cases_per_hour": b["cases_per_hour"] / a["cases_per_hour"]},
            "identical": all(physics(x) == physics(y) for x, y in zip(one, bat)),
            "max_relative_difference": max(max_relative_difference(x, y) for x, y in zip(one, bat)),
-           "batched_step_captured_as_graph": all(s["batch"]["graph"] for s in bat)}
+           "batched_step_captured_as_graph": all(s["batch"]["graph"] for s in bat if "batch" in s)}
     bc.emit(doc, args.out)
 
 

@@ -94,6 +94,7 @@ building.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import math
 import sys
@@ -207,7 +208,9 @@ def bytes_model(solver: Solver, mean_nbr: float, occupied: int, candidates: floa
 
 
 def state_bytes(solver: Solver) -> int:
-    arrays = [v for v in vars(solver.p).values() if isinstance(v, wp.array)]
+    p = solver.p  # every array of its Model, State and Scratch (warp_impact/state.py)
+    arrays = [getattr(p, f.name) for part in p.PARTS for f in dataclasses.fields(getattr(p, part))]
+    arrays = [a for a in arrays if isinstance(a, wp.array)]
     arrays += [v for v in vars(solver.cells).values() if isinstance(v, wp.array)]
     return int(sum(a.capacity for a in arrays))
 
