@@ -244,3 +244,23 @@ def test_checkpointing_does_not_change_the_run(tmp_path):
     assert (tmp_path / "ck" / "checkpoint.h5").exists() and not (tmp_path / "plain" / "checkpoint.h5").exists()
     assert (tmp_path / "plain" / "history.csv").read_text() == (tmp_path / "ck" / "history.csv").read_text()
     assert last_points(tmp_path / "plain", "vtkhdf").tobytes() == last_points(tmp_path / "ck", "vtkhdf").tobytes()
+
+
+def test_a_checkpoint_from_before_a_key_existed_restarts(tmp_path):
+    """A checkpoint written before [scene] gravity existed (its resolved scene lacks the key) belongs to a
+    scene whose gravity is the default [0, 0]; with another gravity it is refused, naming the key."""
+    from warp_impact.scene import load_scene
+
+    taylor = str(Path(__file__).resolve().parents[1] / "scenarios" / "taylor_steel.toml")
+    sets = [s for s in BASE if s.startswith(("body.", "scene.", "output."))]
+    sc = load_scene(taylor, sets + ["output.checkpoint_every=1.2e-6"])
+    run = wi.run(sc, out=tmp_path / "r")
+    path = tmp_path / "r" / checkpoint.NAME
+    with h5py.File(path, "r+") as f:  # as a checkpoint of 2026-12-17 has it
+        old = json.loads(f.attrs["scene"])
+        del old["scene"]["gravity"]
+        f.attrs["scene"] = json.dumps(old, sort_keys=True)
+    checkpoint.check_scene(checkpoint.read(path), sc)
+    with pytest.raises(checkpoint.CheckpointError, match="scene.gravity"):
+        checkpoint.check_scene(checkpoint.read(path), load_scene(taylor, sets + ["scene.gravity=[-9.81, 0]"]))
+    assert run.summary["status"] == "completed"

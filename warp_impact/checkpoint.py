@@ -30,6 +30,9 @@ FORMAT = "warp_impact checkpoint 1"
 NAME = "checkpoint.h5"
 # keys of the resolved scene that do not change the trajectory: a restart may differ in them
 _FREE_KEYS = {("source",), ("output", "dir"), ("output", "checkpoint_every")}
+# keys added to the scene format after checkpoints of this format were first written, with the value a scene
+# without them has: a checkpoint that lacks one was written with that value
+_ADDED_KEYS = {("scene", "gravity"): [0.0, 0.0]}
 
 
 class CheckpointError(ValueError):
@@ -132,6 +135,9 @@ def _first_difference(a, b, path=()):
 def check_scene(ck: Checkpoint, scene) -> None:
     """Refuse a restart with another scene (or precision): one line naming the first differing key."""
     now = json.loads(json.dumps(scene_key(scene), sort_keys=True))
+    for (table, key), default in _ADDED_KEYS.items():
+        if key not in ck.scene.get(table, {}) and now.get(table, {}).get(key) == default:
+            now[table].pop(key)
     if now != ck.scene:
         key, then, nowv = _first_difference(ck.scene, now)
         raise CheckpointError(f"{ck.path}: written for another scene: {key} = {json.dumps(then)} in the "
