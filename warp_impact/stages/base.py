@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import warp as wp
 
+_MISSING = object()
+
 
 def kernel_args(kernel, sources, named) -> list:
     """The kernel's arguments in its order, each taken by its parameter's name from ``named`` or else from
@@ -26,7 +28,7 @@ def kernel_args(kernel, sources, named) -> list:
         if name in named:
             out.append(named[name])
             continue
-        found = [getattr(s, name) for s in sources if hasattr(s, name)]
+        found = [v for v in (getattr(s, name, _MISSING) for s in sources) if v is not _MISSING]
         if not found:
             raise TypeError(f"kernel {kernel.key}: no value for parameter {name!r} in "
                             f"{', '.join(type(s).__name__ for s in sources)}")
