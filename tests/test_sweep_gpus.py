@@ -40,3 +40,34 @@ def test_a_local_cluster_runs_every_case_once_one_worker_per_gpu(tmp_path, monke
     pins = {w.rsplit(":", 1)[1] for w in workers}
     assert pins == {"gpu3", "gpu5"}  # both workers took cases, each pinned to its own GPU
     assert len({w.rsplit(":", 1)[0] for w in workers}) == 2  # two worker processes
+
+
+def test_batch_auto_fits_half_the_free_memory():
+    """fit_batch: as many cases as fit AUTO_MEMORY_FRACTION of the free memory, at least 1, at most AUTO_MAX and
+    the number of cases (a 78 GiB card with 70 GiB free, 0.5 GiB a case: 70 cases)."""
+    from warp_impact.sweep import AUTO_MAX, fit_batch
+
+    gib = 2.0**30
+    assert fit_batch(70 * gib, 0.5 * gib, 10_000) == 70
+    assert fit_batch(70 * gib, 0.5 * gib, 12) == 12
+    assert fit_batch(70 * gib, 100 * gib, 12) == 1  # a case larger than the card still runs, alone
+    assert fit_batch(70 * gib, 1.0, 10_000) == AUTO_MAX
+
+
+def test_batch_auto_on_the_cpu_runs_one_by_one(tmp_path):
+    """batch = "auto" (the sweep file) and --batch auto (the CLI): on the CPU, where batching buys nothing
+    (docs/performance.md), one case at a time."""
+    from warp_impact.cli import main
+    from warp_impact.sweep import auto_batch
+
+    f = write(tmp_path, SWEEP6.replace('name = "six"', 'name = "six"\nbatch = "auto"'))
+    sw = load_sweep(f, device="cpu")
+    assert sw.batch == "auto" and auto_batch(sw, sw.cases) == 1
+    from warp_impact.sweep import estimated_case_size  # the largest case (on a card, the one measured)
+
+    sizes = {c.scene.bodies[0].shape.radius: estimated_case_size(c.scene) for c in sw.cases}
+    assert sizes[1.5e-6] == pytest.approx(sizes[1.0e-6] * 1.5**2, rel=1e-3)  # same spacing, 2.25 x the area
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o"), "--device", "cpu", "--batch", "auto",
+                 "--quiet"]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "o" / "results.csv")))
+    assert len(rows) == 6 and all(r["status"] == "completed" for r in rows)

@@ -46,11 +46,17 @@ def _parser():
                        help="run on an existing dask scheduler, e.g. tcp://10.0.0.1:8786")
     sp.add_argument("--device", default=None, help="auto | cpu | cuda | cuda:N for every case (default: [sweep] device, "
                                                   "else each scene's)")
-    sp.add_argument("--batch", type=int, default=None, metavar="N",
-                    help="advance up to N cases of one structure together in one solver (default: [sweep] batch, "
-                         "else 1; docs/sweeps.md: Batched sweeps)")
+    sp.add_argument("--batch", type=_batch_size, default=None, metavar="N",
+                    help="advance up to N cases of one structure together in one solver; auto: as many as fit half "
+                         "the card's free memory (1 on the CPU) (default: [sweep] batch, else 1; docs/sweeps.md: "
+                         "Batched sweeps)")
     sp.add_argument("--quiet", action="store_true", help="no progress bar, no summary on stdout")
     return ap
+
+
+def _batch_size(text: str):
+    """--batch N or --batch auto."""
+    return "auto" if text == "auto" else int(text)
 
 
 def _sweep(args) -> int:
@@ -60,7 +66,7 @@ def _sweep(args) -> int:
     if args.workers is not None and args.workers < 1:
         print("warp-impact: --workers: expected a positive number of worker processes", file=sys.stderr)
         return EXIT_INPUT
-    if args.batch is not None and args.batch < 1:
+    if args.batch is not None and args.batch != "auto" and args.batch < 1:
         print("warp-impact: --batch: expected a positive number of cases per batch", file=sys.stderr)
         return EXIT_INPUT
     try:

@@ -99,7 +99,7 @@ class Sweep:
     substrate: str | None
     params: list            # the varied paths, in column order
     cases: list = field(default_factory=list)
-    batch: int = 1          # cases per batch (1: one by one)
+    batch: int | str = 1    # cases per batch (1: one by one; "auto": auto_batch)
 
 
 # --------------------------------------------------------------------------- the sweep file
@@ -165,8 +165,9 @@ def load_sweep(path: str | Path, out: str | None = None, device: str | None = No
         if key in head and not (isinstance(head[key], str) and head[key].strip()):
             raise bad("sweep", key, f"expected a non-empty string, got {_show(head[key])}")
     if "batch" in head and not (isinstance(head["batch"], int) and not isinstance(head["batch"], bool)
-                                and head["batch"] >= 1):
-        raise bad("sweep", "batch", f"expected a positive integer (cases per batch), got {_show(head['batch'])}")
+                                and head["batch"] >= 1) and head["batch"] != "auto":
+        raise bad("sweep", "batch", f'expected a positive integer (cases per batch) or "auto", got '
+                                    f"{_show(head['batch'])}")
     base = Path(head["base"]).expanduser()
     base = base if base.is_absolute() else p.parent / base
     try:
@@ -325,6 +326,57 @@ def run_cases(specs: list) -> list:
 def run_case(spec: dict) -> dict:
     """One case alone (run_cases of one)."""
     return run_cases([spec])[0]
+
+
+AUTO_MEMORY_FRACTION = 0.5  # of the card's free memory a batch may take (the rest: the graph, grids, other jobs)
+AUTO_MAX = 256  # cases per batch at most
+
+
+def fit_batch(free_bytes: float, case_bytes: float, n_cases: int) -> int:
+    """Cases per batch that fit AUTO_MEMORY_FRACTION of free_bytes, case_bytes each: at least 1, at most
+    AUTO_MAX and n_cases."""
+    fit = int(AUTO_MEMORY_FRACTION * free_bytes // max(case_bytes, 1.0))
+    return max(1, min(fit, AUTO_MAX, n_cases))
+
+
+def auto_batch(sw: Sweep, todo: list) -> int:
+    """``batch = "auto"``: 1 where batches are not run or buy nothing (the CPU: Warp runs a CPU kernel on one
+    thread, and batching was measured to buy nothing there, docs/performance.md; CUDA while batches are
+    refused there, batch.on_cuda_refused); on a card, as many cases as fit half its free memory, from the
+    memory one solver of the largest case takes there (measured by building it)."""
+    from .batch import on_cuda_refused
+    from .solver import Solver, resolve_device
+
+    if not todo:
+        return 1
+    device = resolve_device(todo[0].scene.scene.device)
+    if not device.startswith("cuda") or on_cuda_refused(device):
+        return 1
+    import warp as wp
+
+    _quiet_warp()
+    big = max(todo, key=lambda c: estimated_case_size(c.scene))
+    used0 = wp.get_mempool_used_mem_current(device)
+    solver = Solver(big.scene, device)
+    case_bytes = wp.get_mempool_used_mem_current(device) - used0
+    del solver
+    return fit_batch(wp.get_device(device).free_memory, case_bytes, len(todo))
+
+
+def estimated_case_size(scene) -> float:
+    """A case's elements, estimated as its bodies' areas over their spacings squared (to find the largest
+    case; a mesh file's body counts as one spacing squared: its size is read only when built)."""
+    def area(shape):
+        if shape.type == "rectangle":
+            return abs(shape.size[0] * shape.size[1])
+        if shape.type == "disk":
+            return math.pi * shape.radius ** 2
+        if shape.type == "polygon":
+            x, y = zip(*shape.vertices)
+            return 0.5 * abs(sum(x[i] * y[i - 1] - x[i - 1] * y[i] for i in range(len(x))))
+        return 0.0
+
+    return sum(area(b.shape) / b.spacing ** 2 if b.spacing > 0 else 1.0 for b in scene.bodies)
 
 
 def batches(sw: Sweep, todo: list, size: int) -> list:
@@ -540,7 +592,10 @@ def run_sweep(sw: Sweep, workers: int | None = None, scheduler: str | None = Non
     one solver (default: the sweep file's [sweep] batch, else 1)."""
     out = Path(sw.out)
     todo = [c for c in sw.cases if not is_done(out, c)]
-    groups = batches(sw, todo, batch or sw.batch)  # refused before anything is written
+    size = batch or sw.batch
+    if size == "auto":
+        size = auto_batch(sw, todo)
+    groups = batches(sw, todo, size)  # refused before anything is written
     client = cluster = None
     if todo and (workers is not None or scheduler is not None):
         gpus = worker_gpus(sw) if scheduler is None else []  # a cluster of one's own: one worker per GPU
