@@ -356,11 +356,14 @@ def auto_batch(sw: Sweep, todo: list) -> int:
 
     _quiet_warp()
     big = max(todo, key=lambda c: estimated_case_size(c.scene))
-    used0 = wp.get_mempool_used_mem_current(device)
+    d = wp.get_device(device)
+    pooled = d.is_mempool_enabled
+    used0, free0 = (wp.get_mempool_used_mem_current(device) if pooled else 0), d.free_memory
     solver = Solver(big.scene, device)
-    case_bytes = wp.get_mempool_used_mem_current(device) - used0
+    wp.synchronize_device(device)
+    case_bytes = max((wp.get_mempool_used_mem_current(device) - used0) if pooled else 0, free0 - d.free_memory)
     del solver
-    return fit_batch(wp.get_device(device).free_memory, case_bytes, len(todo))
+    return fit_batch(free0, case_bytes, len(todo))
 
 
 def estimated_case_size(scene) -> float:
