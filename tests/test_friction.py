@@ -63,7 +63,7 @@ def test_friction_work_heats_the_sliding_block(method, device):
     s = wi.run(sliding_block(method, device, thermal=True)).summary
     b = s["bodies"]["block"]
     ke0 = 0.5 * b["mass"] * V0 ** 2
-    assert abs(s["energy_error"]) < 0.01, s["energy_error"]
+    assert abs(s["energy_error"]) < 0.01, s["energy_error"]  # regression bound (measured <= 1.2e-3: docs/methods.md)
     assert abs(b["heat"] - ke0) < 0.02 * ke0, (b["heat"], ke0)  # 2 %: the elastic and viscous shares, a bound
     assert b["max_temperature"] > 293.0
 
@@ -91,7 +91,7 @@ def test_friction_narrows_the_foot_of_the_taylor_bar(method, device):
     runs = {mu: wi.run(taylor(method, mu), device=device) for mu in (0.0, 0.3)}
     free, held = (impact_face(runs[mu]) for mu in (0.0, 0.3))
     assert held < free - 0.25 * 0.635e-3, (held, free)
-    assert runs[0.3].summary["momentum_error"] < 1e-12
+    assert runs[0.3].summary["momentum_error"] < 1e-12  # round-off (float64; the wall impulse is counted)
 
 
 # sha256 of the final positions and velocities of taylor(method, 0.0, 3e-6) on the CPU in float64, from the

@@ -150,10 +150,10 @@ def test_a_half_taylor_bar_has_the_full_bars_final_length(tmp_path, device, meth
                                progress=False)
     lf, lh = (runs[h]["bodies"]["bar"]["length"] for h in (False, True))
     assert lf < 0.95 * 23.47e-3  # it has shortened
-    assert abs(lh - lf) / lf < 5e-3
+    assert abs(lh - lf) / lf < 5e-3  # the criterion (0.5 %)
     print(f"{method} {spacing}: final length full {lf:.6e} m, half {lh:.6e} m, rel {abs(lh - lf) / lf:.2e}; "
           f"momentum_error full {runs[False]['momentum_error']:.2e}, half {runs[True]['momentum_error']:.2e}")
-    assert runs[True]["momentum_error"] < 1e-9
+    assert runs[True]["momentum_error"] < 1e-9  # regression bound (measured 2.6e-15)
     # which is not the normal balance: the line took a normal impulse (the half's momentum across it at the
     # end, measured 6e-3 / 8e-4 of the initial momentum, SPH / Wilkins, coarse bars), far above that bound
     b = runs[True]["bodies"]["bar"]
