@@ -8,7 +8,6 @@ stops after v0^2 / (2 mu a_n) (issue 14: within 2 %). The friction impulse is pa
 """
 
 import hashlib
-import json
 
 import numpy as np
 import pytest
