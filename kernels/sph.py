@@ -651,6 +651,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         impulse: wp.array(dtype=vec2),
         hold_impulse: wp.array(dtype=wp.vec2d),
         hold_work: wp.array(dtype=wp.float64),
+        wall_loss: wp.array(dtype=wp.float64),  # [output] dissipation: J the walls removed; empty: not measured
         counters: wp.array(dtype=int),
     ):
         """Kick v by a^n (plus gravity) over (dt^(n-1/2) + dt^(n+1/2)) / 2 (a held particle: v = its held velocity,
@@ -722,6 +723,12 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                                     s * n_walls, n_walls)
             v_wall = vec2(scalar(vw[0]), scalar(vw[1]))
             impulse[i] = impulse[i] + (v_wall - vi) * inertia  # normal and friction impulse
+            if wall_loss.shape[0] > 0:  # the kinetic energy removed at the synchronous v^n (kernels/ledger.py)
+                ah = wp.vec2d(wp.float64(a_c[0]), wp.float64(a_c[1])) * (wp.float64(0.5) * dt_new)
+                u1 = wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])) - ah
+                u2 = vw - ah
+                m_i = wp.float64(mass[i])
+                wall_loss[i] = wall_loss[i] + m_i * (wp.float64(0.5) * (wp.dot(u1, u1) - wp.dot(u2, u2)) - q)
             xi = xw
             vi = v_wall
             if q > wp.float64(0.0):  # the friction's work, dissipated in the particle that slid

@@ -92,6 +92,8 @@ def unbatchable(scene, device: str | None = None) -> str | None:
         return 'geometry = "3d" is not batched yet'
     if features(scene).symmetry:
         return "symmetry lines are not batched (their mirror particles are per run)"
+    if scene.output.dissipation:
+        return "[output] dissipation is not batched yet (its ledgers are summed per run)"
     return None
 
 

@@ -136,6 +136,8 @@ def grow(old, scene):
         if "/model/" in k or k == "totals" or k not in a:
             continue
         have = a[k]
+        if k.startswith("particles/") and v.size == 0 and n_old > 0:
+            continue  # an effect that starts with the new pair (the contact ledger of the first particle): zeros
         if k.startswith("particles/") and v.shape[:1] == (n_old,) and have.shape[:1] == (n_new,) \
                 and v.shape[1:] == have.shape[1:]:
             have[:n_old] = v

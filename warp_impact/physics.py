@@ -32,6 +32,7 @@ class Features:
     eff_inertia: bool = False  # SPH inertia = the effective masses ([numerics] sph_inertia = "effective")
     symmetry: tuple = ()  # symmetry lines (Boundary entries; at most one): mirror particles, sliding nodes
     dim: int = 2  # 3: geometry = "3d" (kernels/sph3d.py; symmetry: up to three planes)
+    dissipation: bool = False  # [output] dissipation: the walls' and contact passes' kinetic-energy ledgers
 
 
 def features(scene) -> Features:
@@ -59,4 +60,5 @@ def features(scene) -> Features:
         symmetry=tuple(b for b in scene.boundaries if b.type == "symmetry"),
         eff_inertia=scene.numerics.sph_inertia == "effective" and any(b.method == "sph" for b in scene.bodies),
         dim=3 if scene.scene.geometry == "3d" else 2,
+        dissipation=bool(scene.output.dissipation),
     )

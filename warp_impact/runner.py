@@ -505,6 +505,18 @@ def boundary_sums(solver) -> dict:
     return out
 
 
+def dissipation_sums(solver) -> dict | None:
+    """[output] dissipation: per body (the run's bodies) the kinetic energy the contact passes and the rigid walls
+    took from its particles (J, summed in index order: kernels/ledger.py); None when not measured."""
+    p = solver.p
+    if not solver.features.dissipation or p is None:
+        return None
+    nb = len(solver.body_names)
+    b = p.body.numpy()
+    return {k: np.bincount(b, getattr(p, a).numpy(), minlength=nb) if getattr(p, a).shape[0] else np.zeros(nb)
+            for k, a in (("contact", "contact_loss"), ("walls", "wall_loss"))}
+
+
 def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
     # stationary rigid walls do no work (their friction's work stays in the bodies as internal energy); their
     # impulse, normal and tangential, enters the momentum balance. Gravity g is an external force: its work
@@ -519,6 +531,9 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
     w_bnd = float(bnd["wall_heat"].sum() + bnd["hold_work"].sum())
     e0 = tot0[:, ks.TOT_KE].sum() + tot0[:, ks.TOT_IE].sum()
     e1 = tot[:, ks.TOT_KE].sum() + tot[:, ks.TOT_IE].sum() - w_gravity - w_bnd
+    diss = dissipation_sums(solver)  # [output] dissipation: the named losses join the balance
+    if diss is not None:
+        e1 += float(diss["contact"].sum() + diss["walls"].sum())
     axes = [0] if solver.features.axisymmetric else list(range(dim))  # radial momentum of rings is not conserved
     p0 = tot0[:, P].sum(axis=0)
     p1 = tot[:, P].sum(axis=0)
@@ -551,6 +566,8 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
             **({"wall_heat": float(bnd["wall_heat"][k])} if bnd["has_wall_heat"] else {}),
             **({"held_impulse": bnd["hold_impulse"][k].tolist(), "held_work": float(bnd["hold_work"][k])}
                if bnd["has_held"] else {}),
+            **({"dissipated_contact": float(diss["contact"][k]), "dissipated_walls": float(diss["walls"][k])}
+               if diss is not None else {}),
             "centre_of_mass": [tot[k, a] / tot[k, ks.TOT_MASS] for a in M],
             "length": tot[k, ks.TOT_XMAX] - tot[k, ks.TOT_XMIN],
         }
@@ -592,6 +609,14 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
         "bodies": bodies,
         "version": {"warp_impact": __version__, "warp": wp.config.version},
     }
+    if diss is not None:
+        summary["dissipation"] = {
+            "contact": float(diss["contact"].sum()), "walls": float(diss["walls"].sum()),
+            "total": float(diss["contact"].sum() + diss["walls"].sum()),
+            "measured": "kinetic energy (J) removed by the kinematic contact passes (bond ties included) and the "
+                        "rigid walls at each step's synchronous velocity; counted in energy_error. Per body "
+                        "(dissipated_contact): the passes' change of its particles' kinetic energy (a master's "
+                        "share may be negative: it gains what its slaves push)"}
     summary.update(solver.stage_summaries())  # what each stage adds (the contact stage: "contacts")
     if error:
         summary["error"] = error

@@ -947,6 +947,11 @@ _OUTPUT = {
     "checkpoint_every": _F(_nonneg("s"), 0.0,
                            doc="simulated time between checkpoint.h5 writes (at the first history or frame stop "
                                "at or after each multiple, and at the end); 0: none"),
+    "dissipation": _F(_boolean(), False,
+                      doc="measure the kinetic energy (J; per unit depth in plane strain) that the kinematic contact "
+                          "passes (bond ties included) and the rigid walls remove, at each step's synchronous "
+                          "velocity: summary.json \"dissipation\", counted in energy_error (SPH bodies in 2D, "
+                          "frictionless walls; docs/methods.md: dissipation)"),
 }
 _VISCOSITY = _table({
     "linear": _F(_nonneg(), 0.5, doc="linear coefficient alpha in mu_ij"),
@@ -1135,6 +1140,7 @@ class Output:
     format: str = _d(_OUTPUT, "format")
     history_every: float = _d(_OUTPUT, "history_every")   # resolved: end_time / 200 for 0 in the file
     checkpoint_every: float = _d(_OUTPUT, "checkpoint_every")
+    dissipation: bool = _d(_OUTPUT, "dissipation")
 
 
 @dataclass(frozen=True)
@@ -1647,6 +1653,19 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
     return tuple(out)
 
 
+def _check_dissipation(source, settings, numerics, bodies, boundaries) -> None:
+    """[output] dissipation: what its measurement (kernels/ledger.py, the SPH integrate's walls) covers."""
+    with _at(source, "[output]"):
+        why = ("SPH bodies only (the mesh nodes' share is not measured yet)"
+               if any(b.method != "sph" for b in bodies.values()) else
+               f"geometry plane_strain or axisymmetric (it is {NOT_3D})" if settings.geometry == "3d" else
+               '[numerics] sph_inertia = "carried"' if numerics.sph_inertia != "carried" else
+               "frictionless walls (a wall's friction heat is already internal energy)"
+               if any(b.type == "rigid_wall" and b.friction > 0 for b in boundaries) else None)
+        if why:
+            raise _Bad(f"false, or {why}", True, path=("dissipation",))
+
+
 def _yield_key(s: Strength) -> tuple[str | None, float]:
     return {"perfectly_plastic": ("yield_stress", s.yield_stress),
             "linear_hardening": ("yield_stress", s.yield_stress),
@@ -1986,6 +2005,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
     if dim == 3:
         _check_3d(source, physics, numerics, materials, used, bodies, boundaries, contacts, initial, conduction)
 
+    if output.dissipation:
+        _check_dissipation(source, settings, numerics, bodies, boundaries)
     streams = _streams(raw, source, settings, physics, output, materials, bodies, boundaries)
     return Scene(source=source, scene=settings, physics=physics, output=output, numerics=numerics,
                  materials=tuple(materials.values()), bodies=tuple(bodies.values()), boundaries=tuple(boundaries),

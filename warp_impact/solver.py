@@ -92,7 +92,8 @@ class Solver:
             if f.sph:
                 self.p = st.build_particles(scene, self.K, f.scalar, self.device, f.use_temperature, f.heating,
                                             f.walls, f.strength, index, contact=f.contact, body_scene=body_scene,
-                                            art_stress=f.art_stress, shift=f.shift)
+                                            art_stress=f.art_stress, shift=f.shift,
+                                            dissipation=f.dissipation)
             if f.wilkins:
                 self.KW = kw.build_wilkins(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.local,
                                            f.mixture)

@@ -67,6 +67,9 @@ class ParticleState:
     wall_heat: wp.array = None  # float64 heat received from walls with a temperature (J), empty without them
     hold_impulse: wp.array = None  # vec2d impulse the held velocity gave (N s), empty without held velocities
     hold_work: wp.array = None  # float64 work the held velocity did (J), empty without held velocities
+    wall_loss: wp.array = None  # float64 kinetic energy the walls removed (J), empty unless [output] dissipation
+    contact_loss: wp.array = None  # float64 kinetic energy the contact passes removed (J; a master's share may be
+    #                                negative), empty unless [output] dissipation (kernels/ledger.py)
     mix_v: wp.array = None  # vec4 component specific volumes of a thermal_equilibrium mixture (m3/kg), 0 for
     #                         other materials' points; empty when no point's material is one
 
@@ -187,10 +190,10 @@ def symmetry_planes(scene) -> list:
 
 
 def build_particles(scene, K, scalar, device, use_temperature, heating, walls, strength_on, body_index,
-                    contact=False, body_scene=None, art_stress=False, shift=False):
+                    contact=False, body_scene=None, art_stress=False, shift=False, dissipation=False):
     """All SPH particles of the scene's bodies. body_scene: in a batch, the scene of each body (by index);
     art_stress: the artificial stress' work arrays (None without it); shift: the particle shift's array (None
-    without it)."""
+    without it); dissipation: the walls' and the contact passes' kinetic-energy ledgers (empty without it)."""
     axisym = scene.scene.geometry == "axisymmetric"
     dim = K.dim  # 3: geometry = "3d" (kernels/sph3d.py: vec3d positions, 6-component deviators, 4 x 4 B)
     h_factor = scene.numerics.smoothing_length
@@ -254,6 +257,8 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
         hold_v=arr(hv[1].astype(f), K.vec2) if hv is not None else zeros(K.vec2, 0),
         hold_impulse=zeros(wp.vec2d, n if hv is not None else 0),
         hold_work=zeros(wp.float64, n if hv is not None else 0),
+        wall_loss=zeros(wp.float64, n if dissipation and len(walls) else 0),
+        contact_loss=zeros(wp.float64, n if dissipation and contact else 0),
         mix_v=arr(component_volumes(scene, mat_counts).astype(f), wp.types.vector(MAX_COMPONENTS, scalar)),
         n=n,
         body_names=names,
