@@ -224,3 +224,29 @@ def test_api_stream_entry():
     st = d.pop("stream")[0]
     s = wi.Scene.from_dict(d).stream(st.pop("count"), **st)
     assert s.resolved().streams == scene().streams
+
+
+def test_pairs_that_cannot_meet_are_dropped_with_identical_results(tmp_path):
+    """Contact pairs are generated only for bodies that can meet before the next stop (buildup.near_pairs: their
+    boxes closer than the distance they can travel plus the contact's reach), the Solver rebuilt (a restart)
+    when new ones can: on a wide substrate with particles far apart some pairs are never generated, none came
+    within reach without being in contact ("missed"), and the run is the one with every pair bit for bit
+    (tolerance: none; a pair whose bodies are out of the contact search's reach finds no feature and exchanges
+    nothing): every state array at every stop, the history and the bodies' totals."""
+    wide = copy.deepcopy(BASE)
+    wide["body"][0]["shape"] = {"type": "rectangle", "origin": [-30e-6, -4e-6], "size": [60e-6, 4e-6]}
+    wide["stream"][0].update(count=4, x_range=[-24e-6, 24e-6])
+    sc = scene(f"scene.end_time={4 * INTERVAL}", data=wide)
+    got = {}
+    for name, every in (("near", False), ("all", True)):
+        states = {}
+        s = buildup.run_buildup(sc, tmp_path / name, all_pairs=every, on_stop=lambda sv, t: states.__setitem__(
+            t, copy.deepcopy(sv.export_state())))
+        got[name] = (s, states, (tmp_path / name / "history.csv").read_text())
+    (near, st_near, h_near), (every, st_all, h_all) = got["near"], got["all"]
+    pn, pa = near["stream"]["pairs"], every["stream"]["pairs"]
+    assert pa["in_contact"] == pa["all"] == 10 and pn["in_contact"] < pn["all"] and pn["missed"] == 0
+    assert h_near == h_all and near["bodies"] == every["bodies"] and near["energy_error"] == every["energy_error"]
+    assert st_near.keys() == st_all.keys()
+    for t in st_all:
+        _same(st_near[t], st_all[t], skip=("totals",))

@@ -36,6 +36,9 @@ from .kernels import sph as ks
 from .scene import Body, Contact, SceneError, Shape
 
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
+SPEED_MARGIN = 2.0  # near_pairs: a body's points may move at up to twice the largest speed there is near it at a
+# stop (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
+# without being in contact ("missed", 0 in every run measured)
 
 
 # -------------------------------------------------------------------------------------------- the draws
@@ -74,18 +77,75 @@ def particle_body(st, k: int, d: dict, y: float) -> Body:
                 velocity=(0.0, -d["speed"]), temperature=st.temperature)
 
 
-def stage_scene(scene, placed: list):
+def stage_scene(scene, placed: list, pairs: set | None = None):
     """The plain scene (no stream) of the base bodies and the placed particles (Body list, arrival order):
     each particle in contact with every body before it, that body master, with the stream's bond and
-    friction (the generated [[contact]] entries)."""
+    friction (the generated [[contact]] entries). pairs (a set of frozensets of two body names): only those
+    pairs are in contact ([physics] contact = "listed"; the pairs of base bodies keep the scene's settings);
+    None: every pair."""
     st = scene.streams[0]
     base = list(scene.bodies)
     contacts = list(scene.contacts)
+    if pairs is not None:
+        given = {frozenset(c.bodies) for c in contacts}
+        contacts += [Contact(bodies=(a.name, b.name)) for i, a in enumerate(base) for b in base[i + 1:]
+                     if frozenset((a.name, b.name)) not in given and scene.physics.contact != "listed"]
+        contacts = [c for c in contacts if frozenset(c.bodies) in pairs or
+                    not {b.name for b in placed} & set(c.bodies)]
     for k, b in enumerate(placed):
         for other in base + placed[:k]:
-            contacts.append(Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
-                                    bond=st.bond))
-    return dataclasses.replace(scene, bodies=tuple(base + placed), contacts=tuple(contacts), streams=())
+            if pairs is None or frozenset((other.name, b.name)) in pairs:
+                contacts.append(Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
+                                        bond=st.bond))
+    physics = scene.physics if pairs is None else dataclasses.replace(scene.physics, contact="listed")
+    return dataclasses.replace(scene, bodies=tuple(base + placed), contacts=tuple(contacts), streams=(),
+                               physics=physics)
+
+
+def contact_reach(scene) -> float:
+    """How near two bodies' extents must come for their contact to act (m): twice the largest radius of the
+    contact search (contact.search_radii: the slaves', the gathers' and the heat pairs' radii)."""
+    from .contact import scene_search_radii
+
+    return 2.0 * max(scene_search_radii(scene)[:3])
+
+
+def _gap(lo, hi):
+    """Distances between the boxes [lo_a, hi_a] and [lo_b, hi_b] of every pair (boxes (n, 2): (n, n))."""
+    d = np.maximum(lo[None, :, :] - hi[:, None, :], lo[:, None, :] - hi[None, :, :])
+    return np.sqrt((np.maximum(d, 0.0) ** 2).sum(axis=2))
+
+
+def body_boxes(solver, names: list, extra: dict | None = None):
+    """(lo (n, 2), hi (n, 2), speed (n,)) per body of names: its elements' extent (centre -+ half size) and its
+    largest particle or node speed; extra = {name: (lo, hi, speed)} for a body not yet in the solver."""
+    x, h, b = _elements(solver)
+    speed = np.zeros(len(solver.body_names))
+    if solver.p is not None:
+        np.maximum.at(speed, solver.p.body.numpy(), np.linalg.norm(solver.p.v.numpy().astype(np.float64), axis=1))
+    if solver.mesh is not None:
+        np.maximum.at(speed, solver.mesh.node_body.numpy(),
+                      np.linalg.norm(solver.mesh.v.numpy().astype(np.float64), axis=1))
+    lo, hi, v = np.zeros((len(names), 2)), np.zeros((len(names), 2)), np.zeros(len(names))
+    for k, n in enumerate(names):
+        if extra and n in extra:
+            lo[k], hi[k], v[k] = extra[n]
+            continue
+        i = solver.body_names.index(n)
+        e = b == i
+        lo[k], hi[k], v[k] = (x[e] - h[e, None]).min(axis=0), (x[e] + h[e, None]).max(axis=0), speed[i]
+    return lo, hi, v
+
+
+def near_pairs(names: list, lo, hi, speed, dt: float, reach: float) -> set:
+    """The pairs of bodies that can meet within dt (a set of frozensets of names): their boxes closer than
+    (s_a + s_b) dt + reach, where s_a is SPEED_MARGIN times the largest speed of body a and of the bodies that
+    can reach it (a body at rest is set moving by the ones that hit it: one such step of neighbours)."""
+    g = _gap(lo, hi)
+    first = g <= (speed[:, None] + speed[None, :]) * dt + reach
+    s = SPEED_MARGIN * np.max(np.where(first, speed[None, :], 0.0), axis=1)
+    near = g <= (s[:, None] + s[None, :]) * dt + reach
+    return {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
 
 
 def _elements(solver):
@@ -122,9 +182,11 @@ def insertion_height(solver, st, d: dict) -> float:
     return y_top + gap + r
 
 
-def grow(old, scene):
+def grow(old, scene, prime: bool = True):
     """A Solver of ``scene`` (old's bodies and then new ones, in order) holding old's state for old's bodies
-    and the initial state of the new ones; old must be at a stop (velocities synchronous)."""
+    and the initial state of the new ones; old must be at a stop (velocities synchronous). prime: the dt = 0
+    step for a new particle (without new bodies, e.g. new contact pairs alone, the copy is a restart: bit for
+    bit the run that goes on)."""
     from .solver import Solver
 
     new = Solver(scene, device=old.device, use_graph=old.use_graph)
@@ -156,7 +218,8 @@ def grow(old, scene):
         else:
             raise ValueError(f"insertion: array {k!r} of shape {v.shape} cannot go into {have.shape}")
     new.import_state(a)
-    new.step()  # at the stop: dt = 0, the new particle's priming step
+    if prime:
+        new.step()  # at the stop: dt = 0, the new particle's priming step
     return new
 
 
@@ -296,10 +359,12 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
 # -------------------------------------------------------------------------------------------- the driver
 
 def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | None = None, probe=None,
-                on_stop=None, durable: bool = True) -> dict:
+                on_stop=None, durable: bool = True, all_pairs: bool = False) -> dict:
     """Run a scene with a [[stream]] into out (runner.run_scenes calls it): the stops of [output] and the
     arrival times, a history row at each history stop (the columns of every body, zeros before a particle is
     in), frames from the last arrival on (a frame's particle count is fixed), summary.json with "stream".
+    Contact pairs: at each stop the pairs that can meet before the next stop (near_pairs) join those in
+    contact (the Solver is rebuilt, a restart, when some are new); all_pairs: every pair from the start (tests).
     ``on_stop(solver, t)``: called at every stop before the particles due then are inserted (tests)."""
     from .output import FrameWriter, HistoryWriter, write_summary
     from .runner import history_columns, history_row, make_summary, stop_times
@@ -310,6 +375,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     names_scene = stage_scene(scene, [particle_body(st, k, d, 0.0) for k, d in enumerate(arrivals)])
     nb_full = len(names_scene.bodies)
     n_base = len(scene.bodies)
+    reach = contact_reach(names_scene)
     stops = {}
     for t, hist, frame in stop_times(scene.scene.end_time, scene.output.every, scene.output.history_every):
         stops[t] = (hist, frame)
@@ -320,7 +386,8 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     out.mkdir(parents=True, exist_ok=True)
     history = HistoryWriter(out / "history.csv", history_columns(names_scene))
     frames = FrameWriter(out, scene.output.format) if scene.output.every > 0 else None
-    solver = Solver(stage_scene(scene, []), device=device)
+    pairs = None if all_pairs else {frozenset(c.bodies) for c in stage_scene(scene, [], set()).contacts}
+    solver = Solver(stage_scene(scene, [], pairs), device=device)
     solver.prime()
     tot0 = np.zeros((nb_full, ks.N_TOTALS))
     tot0[:n_base] = solver.body_totals()
@@ -329,6 +396,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     status, error = "completed", None
     wall = 0.0
     t_last = arrivals[-1]["time"]
+    missed, rebuilds = set(), 0
 
     def padded():
         t = np.zeros((nb_full, ks.N_TOTALS))
@@ -336,22 +404,48 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
         t[:len(cur)] = cur
         return t
 
+    def near(t_next, extra=None):
+        names = list(solver.body_names) + list(extra or {})
+        lo, hi, v = body_boxes(solver, names, extra)
+        return names, lo, hi, near_pairs(names, lo, hi, v, t_next - t, reach)
+
     try:
-        for t in times:
+        for n_stop, t in enumerate(times):
+            t_next = times[n_stop + 1] if n_stop + 1 < len(times) else t
             w0 = time.perf_counter()
             if t > 0:
                 solver.advance_to(t)
             wall += time.perf_counter() - w0
             if on_stop is not None:
                 on_stop(solver, t)
+            if pairs is not None:  # pairs within reach that were not in contact (none if the margin holds)
+                names, lo, hi, _ = near(t)
+                g = _gap(lo, hi)
+                missed |= {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(g <= reach, 1)))
+                           if frozenset((names[i], names[j])) not in pairs}
+            inserted = False
             while nxt < st.count and arrivals[nxt]["time"] <= t:
                 d = arrivals[nxt]
-                placed.append(particle_body(st, nxt, d, insertion_height(solver, st, d)))
+                b = particle_body(st, nxt, d, insertion_height(solver, st, d))
+                placed.append(b)
+                if pairs is not None:
+                    r = 0.5 * d["diameter"] + st.spacing
+                    c = np.asarray(b.shape.center)
+                    pairs |= near(t_next, {b.name: (c - r, c + r, d["speed"])})[3]
                 w0 = time.perf_counter()
-                solver = grow(solver, stage_scene(scene, placed))
+                solver = grow(solver, stage_scene(scene, placed, pairs))
                 wall += time.perf_counter() - w0
                 tot0[n_base + nxt] = solver.body_totals()[n_base + nxt]
                 nxt += 1
+                inserted = True
+            if pairs is not None and not inserted and t_next > t:
+                new = near(t_next)[3] - pairs
+                if new:  # pairs that can meet before the next stop: a restart of the same bodies with them
+                    pairs |= new
+                    w0 = time.perf_counter()
+                    solver = grow(solver, stage_scene(scene, placed, pairs), prime=False)
+                    wall += time.perf_counter() - w0
+                    rebuilds += 1
             hist, frame = stops[t]
             if hist:
                 steps = solver.steps()
@@ -368,12 +462,15 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
         history.close()
         if frames is not None:
             frames.close()
-    cur = stage_scene(scene, placed)
+    cur = stage_scene(scene, placed, pairs)
     nb = len(cur.bodies)
     tot = solver.body_totals()
     e_in = float((tot0[n_base:nb, ks.TOT_KE] + tot0[n_base:nb, ks.TOT_IE]).sum())
     summary = make_summary(cur, solver, tot0[:nb], tot, wall, status, error, scene_dict)
     summary["stream"] = stream_summary(scene, solver, st, arrivals[:len(placed)], placed, tot0[:nb], e_in)
+    n_pairs = len(solver.contact.pairs) if solver.contact is not None else 0
+    summary["stream"]["pairs"] = {"in_contact": n_pairs, "all": nb * (nb - 1) // 2, "rebuilds": rebuilds,
+                                  "missed": len(missed), "all_pairs": all_pairs}
     write_summary(out / "summary.json", summary, durable)
     if probe is not None:
         probe(solver, "end")

@@ -1,7 +1,8 @@
 """Contact between bodies: which pairs touch and how, the contact-point layout, the passes of a step.
 
 Pairs. With ``[physics] contact = "auto"`` (or "on") every pair of bodies is
-in contact; a ``[[contact]]`` entry sets a pair's friction, corner treatment,
+in contact, with "listed" only the pairs of ``[[contact]]`` entries (a coating's stream: the pairs that can
+meet, warp_impact/buildup.py); a ``[[contact]]`` entry sets a pair's friction, corner treatment,
 master and SPH inertia. Who is master (the surface), who is slave (the
 points tested against it):
   - ``master = "name"``: one pass, the other body's points are the slaves;
@@ -129,9 +130,12 @@ def resolve_pairs(scene, body_scene=None):
     if scene.physics.contact == "off" or len(names) < 2:
         return {}
     given = {frozenset(c.bodies): c for c in scene.contacts}
+    listed = scene.physics.contact == "listed"  # only the [[contact]] entries' pairs
     pairs = {}
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
+            if listed and frozenset((names[i], names[j])) not in given:
+                continue
             if body_scene is None or body_scene[i] == body_scene[j]:
                 pairs[(i, j)] = given.get(frozenset((names[i], names[j])), Contact(bodies=(names[i], names[j])))
     return pairs

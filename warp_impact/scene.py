@@ -884,12 +884,12 @@ def _device_check() -> _Check:
 
 
 def _contact_check() -> _Check:
-    desc = 'one of "auto", "on", "off" (or true / false)'
+    desc = 'one of "auto", "on", "listed", "off" (or true / false)'
 
     def fn(v):
         if isinstance(v, bool):
             return "on" if v else "off"
-        if v in ("auto", "on", "off"):
+        if v in ("auto", "on", "listed", "off"):
             return v
         raise _Bad(desc, v)
     return _Check(desc, fn)
@@ -932,7 +932,9 @@ _PHYSICS = {
                                          "thermal.conductivity > 0 (free surfaces adiabatic); every body's "
                                          "material then needs thermal"),
     "contact": _F(_contact_check(), "auto", doc='"auto" / "on" (true): rigid walls act and every pair of bodies '
-                                                'is in contact; "off" (false): neither, no [[contact]] allowed'),
+                                                'is in contact; "listed": rigid walls act and only the pairs of '
+                                                '[[contact]] entries are in contact; "off" (false): neither, no '
+                                                '[[contact]] allowed'),
 }
 _OUTPUT = {
     "dir": _F(_text("a folder path (string)"), None,  # None -> "out/<scene name>"
