@@ -3,10 +3,12 @@
     python scenarios/coating_buildup.py [--scene FILE] [--device cpu] [--out DIR] [--set K=V ...]
 
 Runs the scene (its [[stream]] of particles, warp_impact/buildup.py), prints the summary's deposit numbers as
-JSON (thickness, porosity, bonded fraction, energy and momentum errors, the hottest particle) and writes
-OUT/deposit.png: the final deposit (each element at its place, the particles coloured by the highest
+JSON (thickness, porosity, bonded fraction, energy and momentum errors, the dissipation, the hottest particle)
+and writes OUT/deposit.png: the final deposit (each element at its place, the particles coloured by the highest
 temperature they reached, unbonded particles outlined, the substrate grey) over the porosity grid's coated
-width, and the thickness profile of the porosity count's columns.
+width, and the thickness profile of the porosity count's columns; and OUT/energy.png: the energy balance over
+time from history.csv (the energy the particles brought in so far, kinetic, internal of which plastic work,
+the contact's and the walls' dissipation, and what is left unaccounted).
 """
 
 import argparse
@@ -46,6 +48,9 @@ def numbers(summary: dict) -> dict:
             "porosity": dep["porosity"], "porosity_cell_m": dep["grid"]["cell"],
             "thickness_mean_m": dep["thickness_mean"], "thickness_max_m": dep["thickness_max"],
             "coated_fraction": dep["coated_fraction"],
+            **({"dissipation_contact_J_per_m": summary["dissipation"]["contact"],
+                "dissipation_walls_J_per_m": summary["dissipation"]["walls"]} if "dissipation" in summary else {}),
+            "pairs": st.get("pairs"),
             "peak_temperature_max_K": max(p["peak_temperature"] for p in st["particles"]),
             "peak_temperature_mean_K": float(np.mean([p["peak_temperature"] for p in st["particles"]]))}
 
@@ -102,6 +107,45 @@ def figure(summary: dict, end: dict, path: Path) -> Path:
     return path
 
 
+def energy_figure(summary: dict, history: Path, path: Path) -> Path:
+    """The energy balance over time (history.csv rows, J per m of depth): what the particles brought in so far
+    (each particle's kinetic + internal energy at its insertion, summary.json stream.particles' "energy"), the
+    kinetic and internal energy (and the plastic work within the latter), the named losses of [output]
+    dissipation, and the rest: brought in - (kinetic + internal + losses), energy_error's numerator."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(history) as f:
+        rows = list(csv.DictReader(f))
+    col = {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if "." not in k}
+    t = col["time"]
+    parts = summary["stream"]["particles"]
+    base = col["total"][0] - sum(p["energy"] for p in parts if p["time"] <= t[0])  # the scene's bodies at t = 0
+    brought = base + np.array([sum(p["energy"] for p in parts if p["time"] <= ti) for ti in t])
+    dc = col.get("dissipated_contact", np.zeros_like(t))
+    dw = col.get("dissipated_walls", np.zeros_like(t))
+    fig, ax = plt.subplots(figsize=(9, 5))
+    ax.plot(t * 1e9, brought, "k", lw=2, label="brought in (kinetic + internal at insertion)")
+    ax.stackplot(t * 1e9, col["kinetic"], col["internal"] - col["plastic_work"], col["plastic_work"], dc, dw,
+                 labels=["kinetic", "internal (elastic, viscous heat)", "plastic work", "dissipated: contact passes",
+                         "dissipated: walls"], colors=["#4c72b0", "#8fb2d9", "#dd8452", "#c44e52", "#937860"],
+                 alpha=0.85)
+    rest = brought - (col["total"] + dc + dw)
+    ax.plot(t * 1e9, rest, "m--", lw=1.2, label="unaccounted (brought in - the rest)")
+    ax.set(xlabel="t (ns)", ylabel="energy (J per m of depth)",
+           title=f"{summary['scene']}: energy_error {summary['energy_error']:+.4f} (the ledger's losses counted)")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default=str(HERE / "coating_buildup.toml"))
@@ -118,6 +162,7 @@ def main(argv=None):
     summary = run_scene(scene, a.out, force=True, progress=False, probe=end_probe(end))
     print(json.dumps(numbers(summary), indent=1))
     print(figure(summary, end, Path(a.out) / "deposit.png"))
+    print(energy_figure(summary, Path(a.out) / "history.csv", Path(a.out) / "energy.png"))
 
 
 if __name__ == "__main__":

@@ -166,6 +166,7 @@ def test_porosity_of_a_known_arrangement():
     (["output.checkpoint_every=1e-9"], "checkpoint_every = 0"),
     (["physics.contact=\"off\""], "contact on"),
     (["stream.0.bond={temperature = 500.0, tensile_strength = 1e9}", "physics.thermal=false"], "thermal = true"),
+    (['stream.0.normal="penalty"'], 'no bond and no friction with normal = "penalty"'),
 ])
 def test_refused_with_scene_error(sets, words):
     with pytest.raises(SceneError, match=None) as e:
@@ -250,3 +251,34 @@ def test_pairs_that_cannot_meet_are_dropped_with_identical_results(tmp_path):
     assert st_near.keys() == st_all.keys()
     for t in st_all:
         _same(st_near[t], st_all[t], skip=("totals",))
+
+
+def test_penalty_stream_is_conservative(tmp_path):
+    """[[stream]] normal = "penalty": the particles meet the substrate and each other through the conservative
+    springs (no kinematic pass: the ledger's contact share is exactly 0), so with an SPH substrate on a wall
+    the only named loss is the wall's and energy_error, the ledger counted, is the leapfrog's residual.
+    Measured (CPU): energy_error +5.6e-5 (the walls 1.4e-4 J/m); bound 1e-3, a regression bound around it."""
+    d = copy.deepcopy(BASE)
+    d["body"][0]["method"] = "sph"
+    d["boundary"] = [{"type": "rigid_wall", "point": [0.0, -4e-6], "normal": [0.0, 1.0]}]
+    d["stream"][0].pop("bond")
+    s = buildup.run_buildup(scene('stream.0.normal="penalty"', "output.dissipation=true", data=d), tmp_path / "pen")
+    assert all(c["normal"] == "penalty" for c in s["contacts"])
+    assert s["dissipation"]["contact"] == 0.0 and s["dissipation"]["walls"] >= 0.0
+    assert abs(s["energy_error"]) < 1e-3
+
+
+def test_frames_during_build_up(tmp_path):
+    """A frame at every output stop from the first SPH body on, each with the particles in at that time (the
+    count grows by each inserted particle's: FrameWriter varying_particles), the mesh substrate in every one."""
+    import h5py
+
+    s = buildup.run_buildup(scene(f"output.every={INTERVAL}"), tmp_path / "f")
+    with h5py.File(tmp_path / "f" / "frames.vtkhdf", "r") as f:
+        g = f["VTKHDF/particles"]
+        n = g["NumberOfPoints"][()].tolist()
+        times = g["Steps/Values"][()].tolist()
+        assert int(f["VTKHDF/mesh/Steps"].attrs["NSteps"]) == len(times)
+    # the substrate is a mesh: no particle at t = 0 (the first particle comes in then: it is in the first frame)
+    assert times == pytest.approx([0.0, INTERVAL, 2 * INTERVAL, 3 * INTERVAL], abs=1e-18)
+    assert n[0] < n[1] < n[2] == n[3] == s["counts"]["particles"]  # particles 0, 1, 2 arrive at 0, 1, 2 intervals

@@ -556,3 +556,30 @@ def test_history_missing_and_unknown_columns(tmp_path):
     assert arr["time"] == 1.0 and np.isnan(arr["kinetic"])
     with pytest.raises(ValueError, match="duplicate"):
         HistoryWriter(tmp_path / "x.csv", ["a", "a"])
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_varying_particle_count_reads_back(tmp_path, fmt):
+    """FrameWriter(varying_particles=True) (a coating's stream inserts particles between frames): each frame
+    keeps its own particle count, points, vertices and data, read back by VTK's readers exactly (float64
+    points, one vertex per particle), with a mesh block alongside; without the flag a change is refused."""
+    counts = (3, 7, 5)
+    frames = [(t, make_frames(1, seed=k, n=n)[0][1], make_frames(1, seed=k)[0][2])
+              for k, (t, n) in enumerate(zip(TIMES, counts))]
+    out = tmp_path / fmt
+    with FrameWriter(out, fmt, varying_particles=True) as w:
+        for t, p, m in frames:
+            w.write(t, p, m)
+    times, steps = read_frames(fmt, out)
+    assert times == pytest.approx(TIMES, rel=0, abs=0)
+    for (t, p, m), blocks in zip(frames, steps):
+        ds = blocks["particles"]
+        assert ds.n_points == len(p["points"]) and ds.n_verts == len(p["points"])
+        np.testing.assert_array_equal(np.asarray(ds.verts).reshape(-1, 2), [[1, i] for i in range(ds.n_points)])
+        np.testing.assert_array_equal(np.asarray(ds.points), expected_array(p["points"]))
+        np.testing.assert_array_equal(np.asarray(ds.point_data["density"]), p["data"]["density"])
+        np.testing.assert_array_equal(np.asarray(blocks["mesh"].points), expected_array(m["points"]))
+    with pytest.raises(ValueError, match="particle count changed"):
+        with FrameWriter(tmp_path / "fixed", fmt) as w:
+            for t, p, m in frames:
+                w.write(t, p, m)

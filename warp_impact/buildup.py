@@ -36,9 +36,9 @@ from .kernels import sph as ks
 from .scene import Body, Contact, SceneError, Shape
 
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
-SPEED_MARGIN = 2.0  # near_pairs: a body's points may move at up to twice the largest speed there is near it at a
+SPEED_MARGIN = 2.0  # near_pairs: a point may move at up to twice the speed it or a point that hits it has at a
 # stop (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
-# without being in contact ("missed", 0 in every run measured)
+# at a stop without being in contact ("missed": 0 in every run measured)
 
 
 # -------------------------------------------------------------------------------------------- the draws
@@ -95,7 +95,8 @@ def stage_scene(scene, placed: list, pairs: set | None = None):
     for k, b in enumerate(placed):
         for other in base + placed[:k]:
             if pairs is None or frozenset((other.name, b.name)) in pairs:
-                contacts.append(Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
+                contacts.append(Contact(bodies=(other.name, b.name), normal="penalty") if st.normal == "penalty" else
+                                Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
                                         bond=st.bond))
     physics = scene.physics if pairs is None else dataclasses.replace(scene.physics, contact="listed")
     return dataclasses.replace(scene, bodies=tuple(base + placed), contacts=tuple(contacts), streams=(),
@@ -116,36 +117,57 @@ def _gap(lo, hi):
     return np.sqrt((np.maximum(d, 0.0) ** 2).sum(axis=2))
 
 
-def body_boxes(solver, names: list, extra: dict | None = None):
-    """(lo (n, 2), hi (n, 2), speed (n,)) per body of names: its elements' extent (centre -+ half size) and its
-    largest particle or node speed; extra = {name: (lo, hi, speed)} for a body not yet in the solver."""
-    x, h, b = _elements(solver)
-    speed = np.zeros(len(solver.body_names))
+def _points(solver):
+    """(centres (n, 2), half sizes (n,), velocities (n, 2), body (n,)) of the contact points: SPH particles and
+    mesh nodes (a node's half size 0)."""
+    xs, hs, vs, bs = [], [], [], []
     if solver.p is not None:
-        np.maximum.at(speed, solver.p.body.numpy(), np.linalg.norm(solver.p.v.numpy().astype(np.float64), axis=1))
+        xs.append(solver.p.x.numpy())
+        hs.append(solver.p.half_spacing.numpy().astype(np.float64))
+        vs.append(solver.p.v.numpy().astype(np.float64))
+        bs.append(solver.p.body.numpy())
     if solver.mesh is not None:
-        np.maximum.at(speed, solver.mesh.node_body.numpy(),
-                      np.linalg.norm(solver.mesh.v.numpy().astype(np.float64), axis=1))
-    lo, hi, v = np.zeros((len(names), 2)), np.zeros((len(names), 2)), np.zeros(len(names))
-    for k, n in enumerate(names):
-        if extra and n in extra:
-            lo[k], hi[k], v[k] = extra[n]
-            continue
-        i = solver.body_names.index(n)
-        e = b == i
-        lo[k], hi[k], v[k] = (x[e] - h[e, None]).min(axis=0), (x[e] + h[e, None]).max(axis=0), speed[i]
-    return lo, hi, v
+        xs.append(solver.mesh.x.numpy())
+        hs.append(np.zeros(solver.mesh.n_nodes))
+        vs.append(solver.mesh.v.numpy().astype(np.float64))
+        bs.append(solver.mesh.node_body.numpy())
+    return np.concatenate(xs), np.concatenate(hs), np.concatenate(vs), np.concatenate(bs)
 
 
-def near_pairs(names: list, lo, hi, speed, dt: float, reach: float) -> set:
-    """The pairs of bodies that can meet within dt (a set of frozensets of names): their boxes closer than
-    (s_a + s_b) dt + reach, where s_a is SPEED_MARGIN times the largest speed of body a and of the bodies that
-    can reach it (a body at rest is set moving by the ones that hit it: one such step of neighbours)."""
-    g = _gap(lo, hi)
-    first = g <= (speed[:, None] + speed[None, :]) * dt + reach
-    s = SPEED_MARGIN * np.max(np.where(first, speed[None, :], 0.0), axis=1)
-    near = g <= (s[:, None] + s[None, :]) * dt + reach
-    return {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
+def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tuple[list, set]:
+    """(names, pairs): the bodies and the pairs of them that can meet within dt (frozensets of names); extra =
+    {name: (centre, radius, velocity)}: a particle about to be inserted, a disk at one velocity.
+
+    Each point (particle, node) can reach the box of its path x .. x + v dt grown by its half size and
+    (SPEED_MARGIN - 1) |v| dt; a body's region is the box of its points' (a body at rest: its extent; a
+    particle in flight: its path). Bodies whose regions come within reach meet. A body that one of them can
+    hit is set moving by it: its region then grows by SPEED_MARGIN times the speed of the fastest point of
+    those whose own box comes within reach of it, times dt, and the pairs are those of the regions so grown
+    that come within reach."""
+    x, h, v, b = _points(solver)
+    names = list(solver.body_names)
+    for name, (c, r, vel) in (extra or {}).items():
+        names.append(name)
+        x, h = np.vstack([x, c]), np.append(h, r)
+        v, b = np.vstack([v, vel]), np.append(b, len(names) - 1)
+    speed = np.linalg.norm(v, axis=1)
+    g = (h + (SPEED_MARGIN - 1.0) * speed * dt)[:, None]
+    p_lo, p_hi = np.minimum(x, x + v * dt) - g, np.maximum(x, x + v * dt) + g  # each point's reach
+    nb = len(names)
+    lo, hi = np.full((nb, 2), np.inf), np.full((nb, 2), -np.inf)
+    np.minimum.at(lo, b, p_lo)
+    np.maximum.at(hi, b, p_hi)
+    first = _gap(lo, hi) <= reach
+    s = np.zeros(nb)
+    for i, j in zip(*np.nonzero(first)):  # the fastest point of j whose reach comes within reach of i's region
+        if i != j:
+            e = b == j
+            near_i = np.all((p_lo[e] <= hi[i] + reach) & (p_hi[e] >= lo[i] - reach), axis=1)
+            if near_i.any():
+                s[i] = max(s[i], float(speed[e][near_i].max()))
+    s *= SPEED_MARGIN * dt
+    near = _gap(lo - s[:, None], hi + s[:, None]) <= reach
+    return names, {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
 
 
 def _elements(solver):
@@ -344,6 +366,7 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
         i = names.index(b.name)
         parts.append({"name": b.name, "time": d["time"], "diameter": d["diameter"], "speed": d["speed"],
                       "x": d["x"], "y": b.shape.center[1], "bonded": i in bonded, "deposited": i in dep,
+                      "energy": float(tot0[i, ks.TOT_KE] + tot0[i, ks.TOT_IE]),
                       "peak_temperature": float(tot[i, ks.TOT_PEAK_T]) if has_t else st.temperature,
                       "max_plastic_strain": float(tot[i, ks.TOT_EPSMAX])})
     n = len(placed)
@@ -352,7 +375,8 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
             "deposited_fraction": len(dep) / n if n else 0.0,
             "inserted_energy": e_in,
             "energy_accounting": "energy_error's initial energy is each body's kinetic + internal energy at its "
-                                 "insertion (t = 0 for the scene's bodies), summed",
+                                 "insertion (t = 0 for the scene's bodies), summed (per particle: its 'energy'); "
+                                 "with [output] dissipation the ledger's losses (summary 'dissipation') are counted",
             "deposit": metrics, "particles": parts}
 
 
@@ -362,7 +386,8 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
                 on_stop=None, durable: bool = True, all_pairs: bool = False) -> dict:
     """Run a scene with a [[stream]] into out (runner.run_scenes calls it): the stops of [output] and the
     arrival times, a history row at each history stop (the columns of every body, zeros before a particle is
-    in), frames from the last arrival on (a frame's particle count is fixed), summary.json with "stream".
+    in), a frame at each frame stop from the first SPH body on (with the particles in then: the count grows),
+    summary.json with "stream".
     Contact pairs: at each stop the pairs that can meet before the next stop (near_pairs) join those in
     contact (the Solver is rebuilt, a restart, when some are new); all_pairs: every pair from the start (tests).
     ``on_stop(solver, t)``: called at every stop before the particles due then are inserted (tests)."""
@@ -385,7 +410,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     times = sorted(stops)
     out.mkdir(parents=True, exist_ok=True)
     history = HistoryWriter(out / "history.csv", history_columns(names_scene))
-    frames = FrameWriter(out, scene.output.format) if scene.output.every > 0 else None
+    frames = FrameWriter(out, scene.output.format, varying_particles=True) if scene.output.every > 0 else None
     pairs = None if all_pairs else {frozenset(c.bodies) for c in stage_scene(scene, [], set()).contacts}
     solver = Solver(stage_scene(scene, [], pairs), device=device)
     solver.prime()
@@ -395,7 +420,6 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     row_t, row_steps = 0.0, 0  # the last row's time and step count (a row's dt: the mean step since)
     status, error = "completed", None
     wall = 0.0
-    t_last = arrivals[-1]["time"]
     missed, rebuilds = set(), 0
 
     def padded():
@@ -403,11 +427,6 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
         cur = solver.body_totals()
         t[:len(cur)] = cur
         return t
-
-    def near(t_next, extra=None):
-        names = list(solver.body_names) + list(extra or {})
-        lo, hi, v = body_boxes(solver, names, extra)
-        return names, lo, hi, near_pairs(names, lo, hi, v, t_next - t, reach)
 
     try:
         for n_stop, t in enumerate(times):
@@ -419,19 +438,15 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
             if on_stop is not None:
                 on_stop(solver, t)
             if pairs is not None:  # pairs within reach that were not in contact (none if the margin holds)
-                names, lo, hi, _ = near(t)
-                g = _gap(lo, hi)
-                missed |= {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(g <= reach, 1)))
-                           if frozenset((names[i], names[j])) not in pairs}
+                missed |= near_pairs(solver, 0.0, reach)[1] - pairs
             inserted = False
             while nxt < st.count and arrivals[nxt]["time"] <= t:
                 d = arrivals[nxt]
                 b = particle_body(st, nxt, d, insertion_height(solver, st, d))
                 placed.append(b)
                 if pairs is not None:
-                    r = 0.5 * d["diameter"] + st.spacing
-                    c = np.asarray(b.shape.center)
-                    pairs |= near(t_next, {b.name: (c - r, c + r, d["speed"])})[3]
+                    c, r = np.asarray(b.shape.center), 0.5 * d["diameter"] + st.spacing
+                    pairs |= near_pairs(solver, t_next - t, reach, {b.name: (c, r, b.velocity)})[1]
                 w0 = time.perf_counter()
                 solver = grow(solver, stage_scene(scene, placed, pairs))
                 wall += time.perf_counter() - w0
@@ -439,7 +454,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
                 nxt += 1
                 inserted = True
             if pairs is not None and not inserted and t_next > t:
-                new = near(t_next)[3] - pairs
+                new = near_pairs(solver, t_next - t, reach)[1] - pairs
                 if new:  # pairs that can meet before the next stop: a restart of the same bodies with them
                     pairs |= new
                     w0 = time.perf_counter()
@@ -452,7 +467,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
                 history.append(history_row(names_scene, solver, padded(), t,
                                            (t - row_t) / max(1, steps - row_steps)))
                 row_t, row_steps = t, steps
-            if frame and frames is not None and t >= t_last:
+            if frame and frames is not None and solver.p is not None:  # from the first SPH body on
                 fields = [f for f in scene.output.fields if f != "temperature" or solver.has_temperature()]
                 frames.write(t, {"points": solver.p.x.numpy(), "data": solver.fields(fields)} if solver.p else None,
                              solver.mesh_frame(fields))

@@ -246,9 +246,15 @@ class FrameWriter:
     neither particles nor a mesh, the file is a valid empty collection.
     """
 
-    def __init__(self, out_dir: Path, fmt: str = "vtkhdf", compression: bool = True, resume_frames: int | None = None):
+    def __init__(self, out_dir: Path, fmt: str = "vtkhdf", compression: bool = True, resume_frames: int | None = None,
+                 varying_particles: bool = False):
         """``resume_frames = n``: continue an existing file after its first n frames (a restart); later
-        frames, and rows of a frame cut short, are dropped."""
+        frames, and rows of a frame cut short, are dropped. ``varying_particles``: the particle count may
+        change from frame to frame (a coating's stream inserts particles: warp_impact/buildup.py); VTKHDF then
+        stores each frame's count and vertices (NumberOfPoints and the Vertices topology per step), a .pvd's
+        files hold their own; not with resume_frames."""
+        if varying_particles and resume_frames:
+            raise ValueError("frames with a varying particle count cannot be resumed")
         self.out_dir = Path(out_dir)
         self.fmt = fmt
         self.compression = bool(compression)
@@ -264,6 +270,7 @@ class FrameWriter:
             self._impl = _PVDFrames(self.out_dir, self.path, self.compression, resume_frames)
         else:
             raise ValueError(f"unknown frame format {fmt!r} (use 'vtkhdf' or 'pvd')")
+        self._impl.varying = varying_particles
         if resume_frames:
             self._times, self._layout = self._impl.resumed
 
@@ -315,6 +322,7 @@ class FrameWriter:
 
 
 class _VTKHDFFrames:
+    varying = False  # FrameWriter(varying_particles=True) sets it
     def __init__(self, path: Path, compression: bool, resume: int | None = None):
         import h5py  # lazily: a GPU machine may run without it when fmt="pvd"
 
@@ -466,6 +474,13 @@ class _VTKHDFFrames:
     def _init_particles(self, p: _Particles) -> dict[str, Any]:
         b = self._new_block("particles", "PolyData")
         g = b["g"]
+        if self.varying:  # the count and the vertices of every step are appended with it (_append_step)
+            for topo in _POLY_TOPOS:
+                g.create_group(topo)
+            b["n_points"], b["n_cells"], b["ntopo"] = p.n, 0, 4
+            b["pd_names"], b["cd_names"] = list(p.point_data), []
+            b["varying"], b["cells_so_far"] = True, 0
+            return b
         self._static(g, "NumberOfPoints", np.array([p.n], dtype=np.int64))
         for topo in _POLY_TOPOS:
             t = g.create_group(topo)
@@ -506,10 +521,22 @@ class _VTKHDFFrames:
             return np.array([v], dtype=np.int64)
 
         put(steps, "Values", np.array([time], dtype=np.float64))
-        put(steps, "PartOffsets", one(0))
+        put(steps, "PartOffsets", one(step if b.get("varying") else 0))  # varying: this step's own part
         put(steps, "NumberOfParts", one(1))
         put(steps, "PointOffsets", one(pt_off))
         zeros = np.zeros((1, b["ntopo"]), dtype=np.int64)
+        if b.get("varying"):  # this step's count and vertices, after those of the steps before
+            n, c0 = points.shape[0], b["cells_so_far"]
+            put(g, "NumberOfPoints", one(n))
+            for topo in _POLY_TOPOS:
+                k = n if topo == "Vertices" else 0
+                put(g[topo], "NumberOfCells", one(k))
+                put(g[topo], "NumberOfConnectivityIds", one(k))
+                put(g[topo], "Offsets", np.arange(k + 1, dtype=np.int64))
+                put(g[topo], "Connectivity", np.arange(k, dtype=np.int64))
+            zeros = zeros.copy()
+            zeros[0, 0] = c0
+            b["cells_so_far"] = c0 + n
         put(steps, "CellOffsets", zeros)
         put(steps, "ConnectivityIdOffsets", zeros)
         for k, off in pd_off.items():
@@ -526,7 +553,7 @@ class _VTKHDFFrames:
                                      f"{g[k].shape[1:]} -> {v.shape[1:]}")
         if p is not None:
             b = self.blocks["particles"]
-            if p.n != b["n_points"]:
+            if p.n != b["n_points"] and not b.get("varying"):
                 raise ValueError(f"particle count changed within the run: {b['n_points']} -> {p.n}")
             _check_same_names("particle", dict.fromkeys(b["pd_names"]), p.point_data)
             same_shapes("particle", b["pd"], p.point_data)
@@ -658,6 +685,7 @@ def _write_vtu(path: Path, m: _Mesh, compression: bool) -> None:
 
 
 class _PVDFrames:
+    varying = False  # FrameWriter(varying_particles=True) sets it
     def __init__(self, out_dir: Path, path: Path, compression: bool, resume: int | None = None):
         self.out_dir, self.path, self.compression = out_dir, path, compression
         self.frames_dir = out_dir / "frames"
@@ -694,7 +722,7 @@ class _PVDFrames:
     def write(self, step: int, time: float, p: _Particles | None, m: _Mesh | None) -> None:
         # validate the whole frame first
         if p is not None:
-            if self.n_particles is not None and p.n != self.n_particles:
+            if self.n_particles is not None and p.n != self.n_particles and not self.varying:
                 raise ValueError(f"particle count changed within the run: {self.n_particles} -> {p.n}")
             self._check("particle", p.point_data)
         if m is not None:

@@ -452,6 +452,8 @@ def history_columns(scene) -> list:
     if scene.scene.geometry == "3d":
         cols[cols.index("py") + 1:cols.index("py") + 1] = ["pz"]
         cols[cols.index("peff_y") + 1:cols.index("peff_y") + 1] = ["peff_z"]
+    if scene.output.dissipation:  # the ledger's sums so far (J), all bodies (summary.json "dissipation")
+        cols += ["dissipated_contact", "dissipated_walls"]
     if len(names) > 1:
         cols += [f"{b}.{c}" for b in names for c in ("kinetic", "internal", "plastic_work", "px", "py")]
     return cols
@@ -469,6 +471,10 @@ def history_row(scene, solver, tot, t: float, dt: float) -> dict:
          "max_temperature": _max_temperature(scene, solver, tot)}
     if scene.scene.geometry == "3d":
         r.update({"pz": tot[:, ks.TOT_PZ].sum(), "peff_z": tot[:, ks.TOT_PEFF_Z].sum()})
+    if scene.output.dissipation:
+        d = dissipation_sums(solver)
+        r.update({"dissipated_contact": float(d["contact"].sum()) if d else 0.0,
+                  "dissipated_walls": float(d["walls"].sum()) if d else 0.0})
     if len(names) > 1:
         for k, b in enumerate(names):
             r.update({f"{b}.kinetic": tot[k, ks.TOT_KE], f"{b}.internal": tot[k, ks.TOT_IE],

@@ -868,6 +868,9 @@ _STREAM = {
                                 "the particles before it; docs/methods.md: bonding contact)",
                shown="none (no bonding)"),
     "friction": _F(_nonneg(), 0.0, doc="the Coulomb coefficient of those pairs' kinematic contact"),
+    "normal": _F(_enum("kinematic", "penalty"), "kinematic",
+                 doc='those pairs\' contact ([[contact]] normal): "kinematic" (inelastic, bonds possible) or '
+                     '"penalty" (conservative springs between the particles\' disks; no bond, no friction)'),
     "deposit_cell": _F(_pos("m"), None, doc="the side of the square cells of the porosity count (summary.json "
                                             "stream.deposit)", shown="half the spacing"),
 }
@@ -1322,6 +1325,7 @@ class Stream:
     temperature: float = _d(_STREAM, "temperature")
     bond: Bond | None = None
     friction: float = _d(_STREAM, "friction")
+    normal: str = _d(_STREAM, "normal")
     deposit_cell: float | None = _d(_STREAM, "deposit_cell")  # m; None: half the spacing
 
     def arrival(self, k: int) -> float:
@@ -1648,6 +1652,10 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
             if settings.end_time < last:
                 raise _Bad(f"an end_time at or after the last arrival, start + (count - 1) interval = {last:g} s "
                            f"([scene] end_time = {settings.end_time:g} s)", st.interval, path=("interval",))
+            if st.normal == "penalty" and (st.bond is not None or st.friction > 0):
+                raise _Bad('no bond and no friction with normal = "penalty" (the bond ties the kinematic '
+                           "correction's contact points; the springs are frictionless)", kind="text",
+                           path=("bond" if st.bond is not None else "friction",))
             if st.bond is not None and st.bond.temperature is not None and not physics.thermal:
                 raise _Bad("[physics] thermal = true for a temperature criterion (else the temperature does not "
                            "change)", kind="text", path=("bond", "temperature"))
