@@ -5,9 +5,10 @@ Where the energy is measured. A correction changes v^(n+1/2) by dv after the kic
 (the contact passes); v^(n+1/2) = v^n + a^n dt^(n+1/2) / 2, with a^n fixed, so the correction changes the
 synchronous velocity v^n of the step by the same dv, and the energy that summary.json's balances read (at the
 synchronous velocities of the stops) by 1/2 m (|u + dv|^2 - |u|^2), u = v^(n+1/2) - a^n dt^(n+1/2) / 2 = v^n.
-Measured at v^(n+1/2) instead (1/2 m (|v + dv|^2 - |v|^2)) the ledger exceeded the energy lost by 41 % of it
+Measured at v^(n+1/2) instead (1/2 m (|v + dv|^2 - |v|^2)) the ledger exceeded the energy lost by 54 % of it
 on a 6-particle stream on a wall at cfl 0.3 (the correction dv opposes a^n, which keeps pressing the contact
-layer on: the difference m dv . a^n dt / 2 is O(dt) per event and of one sign); at v^n by 1.8 % (docs/coating.md).
+layer on: the difference m dv . a^n dt / 2 is O(dt) per event and of one sign); at v^n it falls short of it by
+4.7 % (docs/coating.md).
 Only SPH particles (scene.py refuses the key with mesh bodies); float64 accumulators, one per particle (no
 atomics), summed per body on the host in index order."""
 

@@ -233,11 +233,12 @@ def test_pairs_that_cannot_meet_are_dropped_with_identical_results(tmp_path):
     when new ones can: on a wide substrate with particles far apart some pairs are never generated, none came
     within reach without being in contact ("missed"), and the run is the one with every pair bit for bit
     (tolerance: none; a pair whose bodies are out of the contact search's reach finds no feature and exchanges
-    nothing): every state array at every stop, the history and the bodies' totals."""
+    nothing, and the check every PAIR_STEPS steps reads the state: export_state / import_state mid-leapfrog go
+    on bit for bit): every state array at every stop, the history and the bodies' totals."""
     wide = copy.deepcopy(BASE)
-    wide["body"][0]["shape"] = {"type": "rectangle", "origin": [-30e-6, -4e-6], "size": [60e-6, 4e-6]}
-    wide["stream"][0].update(count=4, x_range=[-24e-6, 24e-6])
-    sc = scene(f"scene.end_time={4 * INTERVAL}", data=wide)
+    wide["body"][0].update(method="sph", shape={"type": "rectangle", "origin": [-30e-6, -4e-6], "size": [60e-6, 4e-6]})
+    wide["stream"][0].update(count=4, x_range=[-24e-6, 24e-6], gap=10e-6)  # 20 ns to fall: pairs join mid-run
+    sc = scene(f"scene.end_time={8 * INTERVAL}", data=wide)
     got = {}
     for name, every in (("near", False), ("all", True)):
         states = {}
@@ -249,8 +250,20 @@ def test_pairs_that_cannot_meet_are_dropped_with_identical_results(tmp_path):
     assert pa["in_contact"] == pa["all"] == 10 and pn["in_contact"] < pn["all"] and pn["missed"] == 0
     assert h_near == h_all and near["bodies"] == every["bodies"] and near["energy_error"] == every["energy_error"]
     assert st_near.keys() == st_all.keys()
+    assert pn["rebuilds"] > 0  # pairs joined mid-run (the particles fall 10 um: none is near at its insertion)
     for t in st_all:
-        _same(st_near[t], st_all[t], skip=("totals",))
+        a, b = st_near[t], st_all[t]
+        # counters, contact/x3: the held zero steps at a stop (their number depends on where a chunk of steps
+        # ends: the pairs are checked every PAIR_STEPS) count and re-gather the contact points' positions at
+        # the stop, which the next step gathers anew; everything else bit for bit
+        skip = {"totals", "counters", "contact/x3"}
+        if "contact/h_a" not in a:  # no pair in contact yet: no contact stage work, nothing found in the other
+            skip.add("contact/active")
+            for k in set(b) - set(a):
+                assert np.all(b[k] == (-1 if k in ("contact/h_a", "contact/h_a2") else 0)), (t, k)
+        assert set(a) <= set(b)
+        for k in set(a) - skip:
+            assert a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), (t, k)
 
 
 def test_penalty_stream_is_conservative(tmp_path):

@@ -36,6 +36,7 @@ from .kernels import sph as ks
 from .scene import Body, Contact, SceneError, Shape
 
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
+PAIR_STEPS = 25  # the contact pairs are checked every this many steps (buildup.run_buildup: near_pairs)
 SPEED_MARGIN = 2.0  # near_pairs: a point may move at up to twice the speed it or a point that hits it has at a
 # stop (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
 # at a stop without being in contact ("missed": 0 in every run measured)
@@ -159,9 +160,11 @@ def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tu
     np.maximum.at(hi, b, p_hi)
     first = _gap(lo, hi) <= reach
     s = np.zeros(nb)
+    order = np.argsort(b, kind="stable")
+    cut = np.searchsorted(b[order], np.arange(nb + 1))
     for i, j in zip(*np.nonzero(first)):  # the fastest point of j whose reach comes within reach of i's region
         if i != j:
-            e = b == j
+            e = order[cut[j]:cut[j + 1]]
             near_i = np.all((p_lo[e] <= hi[i] + reach) & (p_hi[e] >= lo[i] - reach), axis=1)
             if near_i.any():
                 s[i] = max(s[i], float(speed[e][near_i].max()))
@@ -428,17 +431,36 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
         t[:len(cur)] = cur
         return t
 
+    def horizon(t_to):
+        """The time the next chunk of PAIR_STEPS steps can span (the step may grow: twice the present one), at
+        most to t_to."""
+        c = solver.clock.numpy()
+        dt = c[ks.DT_HALF] if c[ks.DT_HALF] > 0 else solver.dt_estimate
+        return min(2.0 * PAIR_STEPS * dt, max(t_to - c[ks.T_NOW], 0.0))
+
+    def check_pairs(t_to):
+        """Pairs within reach that are not in contact (none if the margin held), then the pairs that can meet
+        within the next chunk join: the Solver of the same bodies with them (a restart, bit for bit)."""
+        nonlocal solver, rebuilds
+        missed.update(near_pairs(solver, 0.0, reach)[1] - pairs)
+        new = near_pairs(solver, horizon(t_to), reach)[1] - pairs
+        if new:
+            pairs.update(new)
+            solver = grow(solver, stage_scene(scene, placed, pairs), prime=False)
+            rebuilds += 1
+
     try:
         for n_stop, t in enumerate(times):
             t_next = times[n_stop + 1] if n_stop + 1 < len(times) else t
             w0 = time.perf_counter()
-            if t > 0:
+            if t > 0 and pairs is None:
                 solver.advance_to(t)
+            elif t > 0:
+                while not solver.advance_to(t, max_steps=PAIR_STEPS):
+                    check_pairs(t)
             wall += time.perf_counter() - w0
             if on_stop is not None:
                 on_stop(solver, t)
-            if pairs is not None:  # pairs within reach that were not in contact (none if the margin holds)
-                missed |= near_pairs(solver, 0.0, reach)[1] - pairs
             inserted = False
             while nxt < st.count and arrivals[nxt]["time"] <= t:
                 d = arrivals[nxt]
@@ -446,21 +468,13 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
                 placed.append(b)
                 if pairs is not None:
                     c, r = np.asarray(b.shape.center), 0.5 * d["diameter"] + st.spacing
-                    pairs |= near_pairs(solver, t_next - t, reach, {b.name: (c, r, b.velocity)})[1]
+                    pairs |= near_pairs(solver, horizon(t_next), reach, {b.name: (c, r, b.velocity)})[1]
                 w0 = time.perf_counter()
                 solver = grow(solver, stage_scene(scene, placed, pairs))
                 wall += time.perf_counter() - w0
                 tot0[n_base + nxt] = solver.body_totals()[n_base + nxt]
                 nxt += 1
                 inserted = True
-            if pairs is not None and not inserted and t_next > t:
-                new = near_pairs(solver, t_next - t, reach)[1] - pairs
-                if new:  # pairs that can meet before the next stop: a restart of the same bodies with them
-                    pairs |= new
-                    w0 = time.perf_counter()
-                    solver = grow(solver, stage_scene(scene, placed, pairs), prime=False)
-                    wall += time.perf_counter() - w0
-                    rebuilds += 1
             hist, frame = stops[t]
             if hist:
                 steps = solver.steps()
@@ -471,6 +485,10 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
                 fields = [f for f in scene.output.fields if f != "temperature" or solver.has_temperature()]
                 frames.write(t, {"points": solver.p.x.numpy(), "data": solver.fields(fields)} if solver.p else None,
                              solver.mesh_frame(fields))
+            if pairs is not None and not inserted and t_next > t:  # after the outputs (a rebuilt Solver's
+                w0 = time.perf_counter()                            # scratch, e.g. its effective masses, is not
+                check_pairs(t_next)                                 # computed until its next step)
+                wall += time.perf_counter() - w0
     except SimulationFault as e:
         status, error = "failed", str(e)
     finally:

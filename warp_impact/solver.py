@@ -222,11 +222,14 @@ class Solver:
     def clock_values(self):
         return self.clock.numpy(), self.counters.numpy()
 
-    def advance_to(self, t_stop: float, max_chunk: int = 1000):
-        """Advance until t = t_stop with velocities synchronised at t_stop."""
+    def advance_to(self, t_stop: float, max_chunk: int = 1000, max_steps: int | None = None) -> bool:
+        """Advance until t = t_stop with velocities synchronised at t_stop; True once there. max_steps: return
+        False after that many steps short of it (the state is then mid-leapfrog, as complete as at a stop:
+        export_state / import_state go on bit for bit; buildup.py checks its contact pairs between chunks)."""
         c = self.clock.numpy()
         c[ks.T_STOP] = t_stop
         self.clock.assign(c)  # one small host->device copy per stop, not per step
+        done = 0
         while True:
             c, k = self.clock_values()
             if k[ks.FAULT] != ks.FAULT_NONE:
@@ -235,11 +238,16 @@ class Solver:
             if over > 0:
                 raise SimulationFault(self.overflow_message(c, k, over))
             if c[ks.T_NOW] >= t_stop and c[ks.DT_HALF] == 0.0:
-                return
+                return True
+            if max_steps is not None and done >= max_steps:
+                return False
             dt = c[ks.DT_HALF] if c[ks.DT_HALF] > 0 else self.dt_estimate
             n = int(min(max_chunk, max(1, math.ceil((t_stop - c[ks.T_NOW]) / dt) + 1)))
+            if max_steps is not None:
+                n = min(n, max_steps - done)
             for _ in range(n):
                 self.step()
+            done += n
 
     def overflow_message(self, c, k, count: int) -> str:
         """A neighbour list overflowed (c, k: the scene's clock and counters)."""
