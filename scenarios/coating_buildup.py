@@ -73,7 +73,7 @@ def figure(summary: dict, end: dict, path: Path) -> Path:
     temp[:n] = end["peak"]
     unb = np.array([names[b] in stream and not stream[names[b]]["bonded"] for b in end["body"]])
     x, h = end["x"] * 1e6, end["half"] * 1e6
-    fig, ax = plt.subplots(2, 1, figsize=(11, 7.5), gridspec_kw={"height_ratios": [3, 1]}, sharex=True)
+    fig, ax = plt.subplots(2, 1, figsize=(11, 7.5), gridspec_kw={"height_ratios": [3, 1]})
     sub = ~is_p
     ax[0].add_collection(EllipseCollection(2 * h[sub], 2 * h[sub], 0, units="xy", offsets=x[sub],
                                            transOffset=ax[0].transData, facecolors="0.75", edgecolors="none"))
@@ -97,7 +97,8 @@ def figure(summary: dict, end: dict, path: Path) -> Path:
     ax[1].step(xc * 1e6, np.asarray(dep["thickness"]) * 1e6, where="mid")
     ax[1].axhline(dep["thickness_mean"] * 1e6, c="k", lw=0.8, ls="--",
                   label=f"mean {dep['thickness_mean'] * 1e6:.1f} um")
-    ax[1].set(xlabel="x (um)", ylabel="thickness (um)")
+    ax[1].set(xlabel="x (um)", ylabel="thickness (um)", xlim=ax[0].get_xlim())  # not shared: the deposit's
+    ax[0].set_xlabel("x (um)")  # equal aspect shrinks its box, and shared ticks would then misread its x
     ax[1].legend(loc="upper right")
     fig.tight_layout()
     path = Path(path)

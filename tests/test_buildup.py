@@ -188,14 +188,16 @@ def test_coating_of_60_particles(tmp_path):
     """scenarios/coating_buildup.toml: 60 copper particles (lognormal about 10 um, normal about 600 m/s) on a
     copper substrate (SPH, on a rigid support, held at its sides), plane strain, CPU. What it must show
     (issue 19, item 4): every particle inserted, the deposit's thickness, porosity and bonded fraction, the
-    energy error (printed; the figure written). Measured on the 2-core CPU (docs/coating.md): 9130 steps,
-    energy_error -0.351, momentum_error 2.3e-16, porosity 0.0200, thickness mean 30.1 um, max 38.2 um, bonded
-    0.517, deposited 1.0 (bonded 0.617 before main's bond release rule of 2026-12-18). Bounds: momentum at
-    round-off (the contacts and ties exchange impulse pairs, the walls' impulse is counted); energy_error <=
-    round-off (the kinematic contact, the ties and the walls are inelastic: nothing may be made) and above -0.45
-    (regression bound around the measured -0.351: the kinematic
-    contact's loss at 4 particles across the smallest radius); porosity < 0.1, thickness > one mean diameter,
-    bonded fraction > 0.4, deposited fraction > 0.9 (regression bounds around the measured values)."""
+    energy accounted for (printed; both figures written). Measured on the 2-core CPU (docs/coating.md): 9130
+    steps, momentum_error 2.3e-16, porosity 0.0200, thickness mean 30.1 um, max 38.2 um, bonded 0.517,
+    deposited 1.0; the ledger ([output] dissipation): 3.044 J/m dissipated by the contact passes and their ties,
+    0.0047 J/m by the walls, of 9.163 J/m brought in (0.333), energy_error with them counted -0.0187 (-0.351
+    without). Bounds: momentum at round-off (the contacts and ties exchange impulse pairs, the walls' impulse is
+    counted); |energy_error| < 0.05 (the ledger's O(dt) residual: -0.0036 on 6 particles at cfl 0.3, -0.0011 at
+    0.1; a regression bound around the measured -0.0187); the dissipated share in (0.25, 0.45) (regression
+    bound around 0.333: the kinematic contact's loss at 4 particles across the smallest radius); no contact pair
+    missed, fewer pairs than all; porosity < 0.1, thickness > one mean diameter, bonded fraction > 0.4,
+    deposited fraction > 0.9 (regression bounds around the measured values)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("coating_buildup", ROOT / "scenarios" / "coating_buildup.py")
@@ -209,11 +211,15 @@ def test_coating_of_60_particles(tmp_path):
     print(json.dumps(fig.numbers(s)))
     assert s["status"] == "completed" and st["inserted"] == st["count"] >= 50
     assert s["momentum_error"] < 1e-12
-    assert -0.45 < s["energy_error"] <= 1e-12
+    assert abs(s["energy_error"]) < 0.05
+    assert 0.25 < s["dissipation"]["total"] / st["inserted_energy"] < 0.45
+    assert st["pairs"]["missed"] == 0 and st["pairs"]["in_contact"] < st["pairs"]["all"]
     assert 0.0 <= dep["porosity"] < 0.1
     assert dep["thickness_mean"] > np.mean([p["diameter"] for p in st["particles"]])
     assert st["bonded_fraction"] > 0.4 and st["deposited_fraction"] > 0.9
     png = fig.figure(s, end, tmp_path / "deposit.png")
+    assert png.stat().st_size > 10000
+    png = fig.energy_figure(s, tmp_path / "out" / "history.csv", tmp_path / "energy.png")
     assert png.stat().st_size > 10000
 
 

@@ -11,9 +11,11 @@ nothing: dt = 0). So a particle not yet inserted allocates nothing, launches not
 time step, and the run of the first k particles is, up to the (k+1)-th arrival, that of a stream of k
 particles bit for bit (tests/test_buildup.py).
 
-Contacts. Each particle is tested against every body already there in one kinematic pass, the earlier
-body master (a base body, or a particle that arrived before it): the pair's generated [[contact]] has
-``master`` = the earlier body, the stream's ``friction`` and ``bond``. One pass with SPH slaves is what the
+Contacts. Each particle is tested in one kinematic pass against the bodies already there that it can meet,
+the earlier body master (a base body, or a particle that arrived before it): the pair's generated [[contact]]
+has ``master`` = the earlier body, the stream's ``friction`` and ``bond`` (or ``normal = "penalty"``). Which
+pairs can meet is checked every PAIR_STEPS steps (near_pairs: the points' paths over the next chunk of steps,
+grown by their speeds); new ones make a restart of the same bodies with them ([physics] contact = "listed"). One pass with SPH slaves is what the
 bonding contact needs (docs/methods.md: bonding contact), and the later particle's points meet the earlier
 one's surface as a particle meets the substrate. Particles of one SPH body would fuse through their
 neighbour sums, so each is its own body (no sums across bodies).
@@ -38,8 +40,8 @@ from .scene import Body, Contact, SceneError, Shape
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
 PAIR_STEPS = 25  # the contact pairs are checked every this many steps (buildup.run_buildup: near_pairs)
 SPEED_MARGIN = 2.0  # near_pairs: a point may move at up to twice the speed it or a point that hits it has at a
-# stop (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
-# at a stop without being in contact ("missed": 0 in every run measured)
+# check (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
+# at a check without being in contact ("missed": 0 in every run measured)
 
 
 # -------------------------------------------------------------------------------------------- the draws
@@ -91,8 +93,6 @@ def stage_scene(scene, placed: list, pairs: set | None = None):
         given = {frozenset(c.bodies) for c in contacts}
         contacts += [Contact(bodies=(a.name, b.name)) for i, a in enumerate(base) for b in base[i + 1:]
                      if frozenset((a.name, b.name)) not in given and scene.physics.contact != "listed"]
-        contacts = [c for c in contacts if frozenset(c.bodies) in pairs or
-                    not {b.name for b in placed} & set(c.bodies)]
     for k, b in enumerate(placed):
         for other in base + placed[:k]:
             if pairs is None or frozenset((other.name, b.name)) in pairs:
@@ -391,8 +391,9 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     arrival times, a history row at each history stop (the columns of every body, zeros before a particle is
     in), a frame at each frame stop from the first SPH body on (with the particles in then: the count grows),
     summary.json with "stream".
-    Contact pairs: at each stop the pairs that can meet before the next stop (near_pairs) join those in
-    contact (the Solver is rebuilt, a restart, when some are new); all_pairs: every pair from the start (tests).
+    Contact pairs: every PAIR_STEPS steps and at each stop the pairs that can meet before the next check
+    (near_pairs) join those in contact (the Solver is rebuilt, a restart, when some are new; at a stop after
+    its outputs); all_pairs: every pair from the start (tests).
     ``on_stop(solver, t)``: called at every stop before the particles due then are inserted (tests)."""
     from .output import FrameWriter, HistoryWriter, write_summary
     from .runner import history_columns, history_row, make_summary, stop_times
