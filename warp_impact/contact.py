@@ -188,6 +188,21 @@ def penalty_tables(scene, pairs):
     return pen, pen_role
 
 
+def particle_stiffness(p, c2) -> tuple:
+    """(k_i of every particle, the penalty query's radius): k_i = m_i c_i^2 / (2 r_i^2) (ContactSet._penalty_layout;
+    c2 = K / rho0 per material id), the radius the largest sum of two radii (1e-6 over it for the float32 grid)."""
+    m = p.mass.numpy().astype(np.float64)
+    r = p.half_spacing.numpy().astype(np.float64)
+    return m * c2[p.mat_id.numpy()] / (2.0 * r * r), 2.0 * float(r.max()) * (1.0 + 1e-6)
+
+
+def sound_speeds2(scene) -> np.ndarray:
+    """c^2 = K / rho0 (the EOS at rest) per material id (index in scene.materials)."""
+    from .materials import bulk_modulus
+
+    return np.array([bulk_modulus(m) / m.density for m in scene.materials])
+
+
 @dataclass(frozen=True)
 class ContactHeatLinks:
     """What the conduction stage reads of the contact stage for heat across contacts (kernels/thermal.py:
@@ -401,11 +416,7 @@ class ContactSet:
         k = np.zeros(self.n)
         r_pen = 0.0
         if self.p:
-            p = self.p
-            m = p.mass.numpy().astype(np.float64)
-            r = p.half_spacing.numpy().astype(np.float64)
-            k[:self.n_sph] = m * c2[p.mat_id.numpy()] / (2.0 * r * r)
-            r_pen = 2.0 * float(r.max()) * (1.0 + 1e-6)
+            k[:self.n_sph], r_pen = particle_stiffness(self.p, c2)
         self.pen_seg = int(pen_role.any())
         self.pen_pt_none = wp.zeros(0, dtype=int, device=self.device)  # the particles' plan: element q is point q
         if self.pen_seg and self.m and len(self.node_of):  # nodes take forces from segment springs alone
@@ -605,6 +616,78 @@ class ContactSet:
         if m and len(self.node_of):
             launch(K.scatter_nodes, len(self.node_of), self, device=d, node_of=self.node_of_d,
                    on_axis=m.on_axis, pt_x=x[cur], pt_v=v[cur], x=m.x, v=m.v)
+
+
+class ContactSet3D:
+    """Contact between the SPH bodies of a 3D scene ([scene] geometry = "3d"): every pair is a penalty pair
+    (scene.py refuses the kinematic normal, friction, bonds and heat across contacts in 3D). The pair forces of
+    kernels/contact3d.py between the particles' spheres, over the SPH neighbour grid of the step (its candidates
+    include the images of symmetry planes): no contact points, grid or pass of its own. The solver is given by
+    ``bind`` once the step's stages exist (the neighbour stage's grid, the mirror's extended arrays)."""
+
+    STATE_ARRAYS = ()
+    penalty_on = True
+    heat = bond_on = False
+    node_force = None
+    passes = ()
+
+    def __init__(self, scene, scalar, device, particles):
+        from .kernels.contact3d import build_contact3d
+
+        self.K = build_contact3d(scalar)
+        self.device, self.p = device, particles
+        self.clock = self.counters = None
+        self.body_scene = None
+        self.pairs = resolve_pairs(scene)
+        B = len(scene.bodies)
+        pen = np.zeros((B, B), dtype=np.int32)
+        for i, j in self.pairs:
+            pen[i, j] = pen[j, i] = 1
+        f = np_scalar(scalar)
+        k, self.r_penalty = particle_stiffness(particles, sound_speeds2(scene))
+        self.penalty = wp.array(pen.ravel(), dtype=int, device=device)
+        self.stiffness = wp.array(k.astype(f), dtype=scalar, device=device)
+        self.n_bodies = B
+        self.n_real = particles.n
+        self.solver = None
+
+    def bind(self, solver):
+        self.solver = solver
+
+    def _grid(self) -> dict:
+        """The neighbour grid's id and points and the extended pair arrays (x, mass, body with images)."""
+        from .stages.sph import pair_arrays
+
+        cells = self.solver.stage("sph_neighbours").cells
+        a = pair_arrays(self.solver)
+        return {"grid": cells.grid.id, "x3": cells.x3, "x": a.get("x", self.p.x), "mass": a.get("mass", self.p.mass),
+                "body": a.get("body", self.p.body)}
+
+    def launch_penalty(self):
+        """The pair forces at x^n into a^n and the step candidate (after the forces, before choose_dt)."""
+        p = self.p
+        launch(self.K.penalty_force3, p.n, self, self.solver.clocks, device=self.device, half_spacing=p.half_spacing,
+               scene=p.scene, acc=p.acc, **self._grid())
+
+    def launch(self):
+        """No kinematic pass in 3D."""
+
+    def penalty_totals(self, plans, totals, slot, elements):
+        """The springs' energy at the current positions into the bodies' totals[:, slot] (half of each pair to
+        each side): the grid (and the images) are rebuilt here at x, the step's own are at x^n."""
+        if elements != "particles":
+            return
+        s = self.solver
+        if s.mirror is not None:
+            s.stage("sph_mirror").launch()
+        s.stage("sph_neighbours").launch()
+        plans["particles"].add(self.K.penalty_energy3, self, slot=slot, totals=totals, half_spacing=self.p.half_spacing,
+                               **self._grid())
+
+    def after_import(self):
+        """Nothing is kept between steps."""
+
+    describe = ContactSet.describe
 
 
 # -- host-side diagnostics (numpy; tests and tools/contact_corner.py) ----------------------------------------

@@ -1745,10 +1745,22 @@ def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> N
 def _check_3d(source: str, physics, numerics, materials, used, bodies, boundaries, contacts, initial,
               conduction: bool) -> None:
     """What geometry = "3d" does not do yet is refused here (docs/methods.md: 3D)."""
-    with _at(source, "[physics]"):
-        if physics.contact != "off" and len(bodies) > 1:
-            raise _Bad(f'"off" with more than one body (contact between bodies is {NOT_3D})', physics.contact,
-                       path=("contact",))
+    in_contact = physics.contact != "off" and len(bodies) > 1
+    if in_contact:  # every pair a penalty pair (kernels/contact3d.py; the kinematic correction is 2D only)
+        names = list(bodies)
+        given = {frozenset(c.bodies) for c in contacts}  # their normal is checked below
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                if frozenset((names[a], names[b])) not in given:
+                    with _at(source, "[physics]"):
+                        raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
+                                   f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
+                                   f"kinematic correction is {NOT_3D})", physics.contact, path=("contact",))
+        if numerics.neighbour_skin > 0:
+            with _at(source, "[numerics]"):
+                raise _Bad(f"0 with contact between bodies (the 3D contact reads the neighbour grid of each step; "
+                           f"Verlet lists with contact are {NOT_3D})", numerics.neighbour_skin,
+                           path=("neighbour_skin",))
     with _at(source, "[numerics]"):
         for key, off in (("artificial_stress", 0.0), ("particle_shift", 0.0), ("sph_inertia", "carried")):
             if getattr(numerics, key) != off:
@@ -1768,9 +1780,13 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                 raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
-    if contacts:
-        with _at(source, _label("contact", {}, 0)):
-            raise _Bad(f"no [[contact]] (contact between bodies is {NOT_3D})", kind="text", path=("bodies",))
+    for i, c in enumerate(contacts):
+        with _at(source, _label("contact", {"name": c.name}, i)):
+            if c.normal != "penalty":
+                raise _Bad(f'"penalty" (the kinematic correction of velocities and positions is {NOT_3D}: set '
+                           'normal = "penalty" for a conservative pair force)', c.normal, path=("normal",))
+            if c.heat == "perfect":
+                raise _Bad(f'"none" (heat across contacts is {NOT_3D})', c.heat, path=("heat",))
     if initial:
         with _at(source, _label("initial", {}, 0)):
             raise _Bad(f"no [[initial]] (initial temperature regions are {NOT_3D})", kind="text", path=("region",))

@@ -30,7 +30,7 @@ import warp as wp
 
 from . import stages
 from . import state as st
-from .contact import ContactSet
+from .contact import ContactSet, ContactSet3D
 from .kernels import sph as ks
 from .kernels import sph3d as ks3
 from .kernels import wilkins as kw
@@ -101,8 +101,11 @@ class Solver:
             self.scene_ranges = self._scene_ranges(scenes)
             if scene.initial:
                 apply_initial_temperatures(scene, self.p, self.mesh, index)
-            self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric,
-                                      body_scene=body_scene) if f.contact else None
+            if f.contact and f.dim == 3:  # penalty pairs between SPH bodies (scene.py refuses the rest in 3D)
+                self.contact = ContactSet3D(scene, f.scalar, self.device, self.p)
+            else:
+                self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric,
+                                          body_scene=body_scene) if f.contact else None
             self.conduction = None
             if f.conduction:
                 self.conduction = ConductionStage(scene, f.scalar, f.axisymmetric, self.device, self.p, self.mesh,
@@ -124,6 +127,8 @@ class Solver:
                                  ("cells", self.mesh.cell_body if self.mesh else None)) if body is not None}
             self.mirror = None  # the symmetry line's mirror particles (stages/symmetry.py: Mirror sets it)
             self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
+            if isinstance(self.contact, ContactSet3D):  # it reads the neighbour stage's grid
+                self.contact.bind(self)
         self.cells = self.stage("sph_neighbours").cells if f.sph else None
         self.use_graph = use_graph
         self.graph = None

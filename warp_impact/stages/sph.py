@@ -90,7 +90,8 @@ class Neighbours(_SphStage):
             self.cells = kn.GroupedHashGridList(p.n, [float(radius[sid == k].max()) for k in range(solver.n_scenes)],
                                                 p.scene, d)
             self._build()  # one build before the step is captured: the grouped grid allocates its keys on the first
-        elif solver.features.contact:
+        elif solver.features.contact and solver.features.dim == 2:
+            # (3D: the contact's pair forces query this stage's grid, kernels/contact3d.py: no second HashGrid)
             # The contact stage builds a wp.HashGrid in the same captured step, and Warp (1.19-1.20) updates every
             # HashGrid's device descriptor from ONE static host copy, which a CUDA graph re-reads at each replay:
             # two HashGrids in one graph swap descriptors on the GPU (wrong neighbours, illegal memory accesses;
@@ -165,7 +166,7 @@ class EffectiveMasses(_SphStage):
 
     @staticmethod
     def needed(s) -> bool:
-        return s.features.sph and (s.features.contact or s.features.eff_inertia)
+        return s.features.sph and ((s.features.contact and s.features.dim == 2) or s.features.eff_inertia)
 
     def launch(self):
         effective_masses(self.s)
