@@ -189,6 +189,22 @@ def test_quarter_model_contact_equals_the_full_model():
     assert q[0, kc.TOT_IE] > 1e-3 * q[0, kc.TOT_KE]  # the springs and the bodies are loaded
 
 
+def test_steps_launch_only_their_contact_kernels():
+    """The 3D penalty pair's step: the SPH stages and the springs' one kernel (no effective masses, gather, grid
+    or pass; the neighbour grid is the SPH stage's); a 2D SPH penalty pair's step launches the 2D kernels of
+    before and builds nothing of kernels/contact3d.py."""
+    from contact_scenes import bars
+    from test_stages import launched
+
+    s = Solver(scene3(oblique_pair()).resolved(), device="cpu")
+    assert launched(s) == ["shape_strain_stress", "forces", "penalty_force3", "choose_dt", "integrate", "commit_dt"]
+    s = Solver(bars("sph", "sph", end_time=2e-8, contact=dict(bodies=["left", "right"], normal="penalty")),
+               device="cpu")
+    assert launched(s) == ["shape_strain_stress", "forces", "effective_mass", "gather_particles", "penalty_force",
+                           "choose_dt", "integrate", "commit_dt"]
+    assert not hasattr(s.contact, "n_real")  # the 2D contact set
+
+
 def test_refusals():
     """What 3D contact does not do stops at load with a SceneError naming the key: the kinematic normal (the
     default), a pair without a [[contact]], friction, heat across the contact, a bond, Verlet lists."""
@@ -242,3 +258,52 @@ def test_slab_matches_plane_strain_bars():
     v3, e3 = bars_2d_3d(3)
     assert abs(e2) < 1e-3 and abs(e3) < 1e-3, (e2, e3)
     assert np.abs(v3 - v2).max() < 0.01 * 20.0, (v2, v3)
+
+
+def oblique_run(half: bool, angle_deg: float, spacing: float):
+    """scenarios/oblique_cu.toml at `angle_deg` from the normal and `spacing`, float64, as its half model (the
+    scene file) or the full model (the substrate mirrored across z = 0, no symmetry plane): (flattening along x
+    in the plane of incidence, across it along z, the particle's mass-weighted 99th-percentile temperature, its
+    centre-of-mass velocity (vx, vy) in the plane of incidence), all at the end, from the state and totals."""
+    import dataclasses
+    from pathlib import Path
+
+    from warp_impact.scene import load_scene
+
+    th = np.radians(angle_deg)
+    sets = [f"body.p.spacing={spacing}", f"body.s.spacing={spacing}", "scene.precision=float64", "output.every=0",
+            f"body.p.velocity=[{float(500.0 * np.sin(th))!r}, {float(-500.0 * np.cos(th))!r}, 0.0]"]
+    if not half:
+        sets.append('body.s.shape={type="box", origin=[-25e-6, -20e-6, -30e-6], size=[80e-6, 20e-6, 60e-6]}')
+    sc = load_scene(Path(__file__).resolve().parent.parent / "scenarios" / "oblique_cu.toml", sets)
+    if not half:
+        sc = dataclasses.replace(sc, boundaries=())
+    s = Solver(sc, device="cpu")
+    s.advance_to(sc.scene.end_time)
+    t = s.body_totals()
+    b, x, m, temp = s.p.body.numpy(), s.p.x.numpy(), s.p.mass.numpy(), s.p.temp.numpy()
+    p = b == 0
+    d = 20e-6  # the particle's diameter
+    flat_x = (x[p, 0].max() - x[p, 0].min() + spacing) / d
+    # across: the half model's extent is the half's, from the plane (its particles' cubes reach z = 0)
+    flat_z = (2.0 * (x[p, 2].max() + 0.5 * spacing) if half else x[p, 2].max() - x[p, 2].min() + spacing) / d
+    o = np.argsort(temp[p])
+    w = np.cumsum(m[p][o]) / m[p].sum()
+    t99 = float(temp[p][o][np.searchsorted(w, 0.99)])
+    v = t[0, [kc.TOT_PX, kc.TOT_PY]] / t[0, kc.TOT_MASS]
+    return np.array([flat_x, flat_z, t99, v[0], v[1]])
+
+
+@pytest.mark.slow
+def test_oblique_half_model_equals_full_model():
+    """scenarios/oblique_cu.toml (copper on copper, 500 m/s, 45 degrees from the normal, 40 ns) at 10 particles
+    across the particle's diameter (spacing 2 um): the half model on the plane of incidence equals the full
+    model within 1 % (issue 19) in the flattening along and across the plane of incidence, the mass-weighted
+    99th-percentile temperature and the rebound velocity (the particle's centre of mass, in the plane; relative
+    to the impact speed). Measured at 8 across (spacing 2.5 um, 30 degrees): flattening 1.27325 / 1.37878 both,
+    T99 588.385 K both, velocity (133.1159, -112.3647) m/s half against (133.1154, -112.3645) full (3e-6 of it);
+    here: see the assertion's message."""
+    half = oblique_run(True, 45.0, 2.0e-6)
+    full = oblique_run(False, 45.0, 2.0e-6)
+    rel = np.abs(half - full) / np.array([full[0], full[1], full[2], 500.0, 500.0])
+    assert rel.max() < 0.01, (half.tolist(), full.tolist(), rel.tolist())

@@ -792,7 +792,8 @@ _CONTACT = {
                  doc='"kinematic": Johnson\'s correction of velocities and positions (inelastic); "penalty": a '
                      "conservative potential: between the particles' disks of two SPH bodies, of nodes or "
                      "particles on a mesh body's boundary segments (frictionless, without master, corner, sph_mass, "
-                     "sph_surface; with a mesh body cfl <= 0.5)"),
+                     "sph_surface; with a mesh body cfl <= 0.5); geometry = \"3d\": between particles' spheres, the "
+                     "only contact there (docs/methods.md: 3D contact)"),
     "bond": _F(_BOND, None, doc="bonding contact: slave SPH particles that meet the criterion while in contact are "
                                 "tied to the master surface (no separating normal, no tangential relative velocity) "
                                 "until released (docs/methods.md: bonding contact); kinematic, SPH slaves, one pass",
