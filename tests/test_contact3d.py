@@ -71,14 +71,14 @@ def oblique_pair():
                  velocity=(20.0, 100.0, 0.0))]
 
 
-def test_oblique_collision_conserves_momentum_and_angular_momentum():
+def test_oblique_collision_conserves_momentum_and_angular_momentum(device):
     """Central pair forces, the same floating-point operations from either side (kernels/contact3d.py): at a
     state in contact the springs' forces add to zero and so do their moments, to round-off (measured 5.4e-17 of
     sum |F| and 5.8e-17 of sum |x| |F|); over the whole collision (the SPH forces too) momentum and angular
     momentum are kept to round-off (measured 7.2e-17 of sum |m v| and 3.0e-16 of sum m |x| |v|), while the
     contact moved more than a tenth of a body's momentum."""
     sc = scene3(oblique_pair()).resolved()
-    s = Solver(sc, device="cpu")
+    s = Solver(sc, device=device)
     assert [st.name for st in s.stages if "contact" in st.name] == ["contact_penalty", "contact_passes"]
     p0, l0, _, _ = momenta(s)
     pa0 = s.body_totals()[0, [kc.TOT_PX, kc.TOT_PY, kc.TOT_PZ]]
@@ -110,21 +110,21 @@ def sphere_on_block(quarter=True, speed=100.0):
     return bodies, planes
 
 
-def rebound_energy(cfl, end_time=1.6e-6):
+def rebound_energy(cfl, end_time=1.6e-6, device="cpu"):
     bodies, planes = sphere_on_block()
     sc = scene3(bodies, planes=planes, end_time=end_time, cfl=cfl, viscosity=NO_AV).resolved()
-    s = Solver(sc, device="cpu")
+    s = Solver(sc, device=device)
     t0 = s.body_totals()
     s.advance_to(end_time)
     t = s.body_totals()
     return energy(t) / energy(t0) - 1.0, t
 
 
-def test_sphere_rebounds_from_block_with_its_energy():
+def test_sphere_rebounds_from_block_with_its_energy(device):
     """The elastic ball at 100 m/s rebounds (its momentum reverses by 1.6 us) with the total energy, the springs'
     potential counted in the internal energy, kept within 0.1 % (measured +1.9e-4 at cfl 0.3, +1.2e-4 at 0.15;
     the 2D penalty SPH bars of tests/test_contact.py keep it within the same 0.1 %)."""
-    err, t = rebound_energy(0.3)
+    err, t = rebound_energy(0.3, device=device)
     assert t[0, kc.TOT_PY] > 0.0  # rebounded
     assert abs(err) < 1e-3, err  # criterion (docstring)
 
@@ -141,14 +141,14 @@ def test_rebound_energy_error_is_second_order_in_dt():
     assert abs(e2) < abs(e1) / 3.0, (e1, e2)
 
 
-def test_penalty_force_is_the_gradient_of_its_energy():
+def test_penalty_force_is_the_gradient_of_its_energy(device):
     """The springs' energy (the totals' penalty_energy3, half of each pair to each side) against the force on the
     most loaded particle (a corner particle near both planes: pairs with images too) by central differences
     (h = 1e-10 m): equal to 1e-6 of |F| (the differences' truncation and round-off; measured 4.5e-11), so the
     energy the totals count is the potential whose forces the leapfrog integrates."""
     bodies, planes = sphere_on_block()
     sc = scene3(bodies, planes=planes, end_time=0.5e-6, viscosity=NO_AV).resolved()
-    s = Solver(sc, device="cpu")
+    s = Solver(sc, device=device)
     s.advance_to(0.5e-6)
 
     def springs():
@@ -171,7 +171,7 @@ def test_penalty_force_is_the_gradient_of_its_energy():
     s.p.x.assign(x0)
 
 
-def test_quarter_model_contact_equals_the_full_model():
+def test_quarter_model_contact_equals_the_full_model(device):
     """The penalty pairs include the images of the symmetry planes (the neighbour grid's candidates): the quarter
     model of the ball on the block equals the full model (its momentum 4 x the quarter's, its energy too) to
     1e-9 (round-off carried over 0.8 us, the sums' order differs; measured 1.5e-15 momentum, 3.2e-15 kinetic,
@@ -180,7 +180,7 @@ def test_quarter_model_contact_equals_the_full_model():
     for quarter in (True, False):
         bodies, planes = sphere_on_block(quarter)
         sc = scene3(bodies, planes=planes, end_time=0.8e-6, viscosity=NO_AV).resolved()
-        s = Solver(sc, device="cpu")
+        s = Solver(sc, device=device)
         s.advance_to(0.8e-6)
         out.append(s.body_totals())
     q, full = out
@@ -189,17 +189,17 @@ def test_quarter_model_contact_equals_the_full_model():
     assert q[0, kc.TOT_IE] > 1e-3 * q[0, kc.TOT_KE]  # the springs and the bodies are loaded
 
 
-def test_steps_launch_only_their_contact_kernels():
+def test_steps_launch_only_their_contact_kernels(device):
     """The 3D penalty pair's step: the SPH stages and the springs' one kernel (no effective masses, gather, grid
     or pass; the neighbour grid is the SPH stage's); a 2D SPH penalty pair's step launches the 2D kernels of
     before and builds nothing of kernels/contact3d.py."""
     from contact_scenes import bars
     from test_stages import launched
 
-    s = Solver(scene3(oblique_pair()).resolved(), device="cpu")
+    s = Solver(scene3(oblique_pair()).resolved(), device=device)
     assert launched(s) == ["shape_strain_stress", "forces", "penalty_force3", "choose_dt", "integrate", "commit_dt"]
     s = Solver(bars("sph", "sph", end_time=2e-8, contact=dict(bodies=["left", "right"], normal="penalty")),
-               device="cpu")
+               device=device)
     assert launched(s) == ["shape_strain_stress", "forces", "effective_mass", "gather_particles", "penalty_force",
                            "choose_dt", "integrate", "commit_dt"]
     assert not hasattr(s.contact, "n_real")  # the 2D contact set
@@ -222,7 +222,7 @@ def test_refusals():
     scene3(bodies, contact=(), contact_mode="off").resolved()  # no contact: as before
 
 
-def bars_2d_3d(dim, speed=20.0):
+def bars_2d_3d(dim, speed=20.0, device="cpu"):
     """The elastic bars of tests/test_contact.py (Poisson's ratio 0, 4 x 1 mm, 32 x 8 particles, closing at
     2 x 20 m/s, 2.6 L / c_p) with penalty contact; dim = 3: a slab of them, 2 particles deep on the symmetry
     plane z = 0 (4 deep in all). With Poisson's ratio 0 plane strain and plane stress coincide and a free face
@@ -241,7 +241,7 @@ def bars_2d_3d(dim, speed=20.0):
     if dim == 3:
         s.boundary("symmetry", name="front", point=[0.0, 0.0, 0.0], normal=[0.0, 0.0, 1.0])
     sc = s.resolved()
-    solver = Solver(sc, device="cpu")
+    solver = Solver(sc, device=device)
     solver.prime()
     t0 = solver.body_totals()
     solver.advance_to(sc.scene.end_time)
@@ -249,18 +249,18 @@ def bars_2d_3d(dim, speed=20.0):
     return t[:, kc.TOT_PX] / t[:, kc.TOT_MASS], energy(t) / energy(t0) - 1.0
 
 
-def test_slab_matches_plane_strain_bars():
+def test_slab_matches_plane_strain_bars(device):
     """The 3D slab of the bars against the 2D plane-strain penalty run: the rebound velocities within 1 % of the
     impact speed (tolerance: a fifth of what the discretisation loses to the ringing, the 2D bars rebound at 0.946
     of the impact speed where the continuum gives 1; measured 19.057 against 18.928 m/s, 0.65 %) and both energies
     within 0.1 % (measured +2.8e-4 and +2.5e-4)."""
-    v2, e2 = bars_2d_3d(2)
-    v3, e3 = bars_2d_3d(3)
+    v2, e2 = bars_2d_3d(2, device=device)
+    v3, e3 = bars_2d_3d(3, device=device)
     assert abs(e2) < 1e-3 and abs(e3) < 1e-3, (e2, e3)
     assert np.abs(v3 - v2).max() < 0.01 * 20.0, (v2, v3)
 
 
-def oblique_run(half: bool, angle_deg: float, spacing: float):
+def oblique_run(half: bool, angle_deg: float, spacing: float, device="cpu"):
     """scenarios/oblique_cu.toml at `angle_deg` from the normal and `spacing`, float64, as its half model (the
     scene file) or the full model (the substrate mirrored across z = 0, no symmetry plane): (flattening along x
     in the plane of incidence, across it along z, the particle's mass-weighted 99th-percentile temperature, its
@@ -278,7 +278,7 @@ def oblique_run(half: bool, angle_deg: float, spacing: float):
     sc = load_scene(Path(__file__).resolve().parent.parent / "scenarios" / "oblique_cu.toml", sets)
     if not half:
         sc = dataclasses.replace(sc, boundaries=())
-    s = Solver(sc, device="cpu")
+    s = Solver(sc, device=device)
     s.advance_to(sc.scene.end_time)
     t = s.body_totals()
     b, x, m, temp = s.p.body.numpy(), s.p.x.numpy(), s.p.mass.numpy(), s.p.temp.numpy()
@@ -295,15 +295,15 @@ def oblique_run(half: bool, angle_deg: float, spacing: float):
 
 
 @pytest.mark.slow
-def test_oblique_half_model_equals_full_model():
+def test_oblique_half_model_equals_full_model(device):
     """scenarios/oblique_cu.toml (copper on copper, 500 m/s, 45 degrees from the normal, 40 ns) at 10 particles
     across the particle's diameter (spacing 2 um): the half model on the plane of incidence equals the full
     model within 1 % (issue 19) in the flattening along and across the plane of incidence, the mass-weighted
     99th-percentile temperature and the rebound velocity (the particle's centre of mass, in the plane; relative
-    to the impact speed). Measured at 8 across (spacing 2.5 um, 30 degrees): flattening 1.27325 / 1.37878 both,
-    T99 588.385 K both, velocity (133.1159, -112.3647) m/s half against (133.1154, -112.3645) full (3e-6 of it);
-    here: see the assertion's message."""
-    half = oblique_run(True, 45.0, 2.0e-6)
-    full = oblique_run(False, 45.0, 2.0e-6)
+    to the impact speed). Measured (this CPU, 163 s): flattening 1.429255 along, 1.357922 across, T99 655.077 K,
+    velocity (225.960, -89.408) m/s, the half model within 2.1e-9 of the full one in every figure (the same sums
+    in another order); at 8 across and 30 degrees within 3e-6."""
+    half = oblique_run(True, 45.0, 2.0e-6, device)
+    full = oblique_run(False, 45.0, 2.0e-6, device)
     rel = np.abs(half - full) / np.array([full[0], full[1], full[2], 500.0, 500.0])
     assert rel.max() < 0.01, (half.tolist(), full.tolist(), rel.tolist())

@@ -649,6 +649,9 @@ class ContactSet3D:
         self.stiffness = wp.array(k.astype(f), dtype=scalar, device=device)
         self.n_bodies = B
         self.n_real = particles.n
+        # the contact points' layout as ContactSet's (batch.Layout reads it): the particles, no mesh nodes
+        self.n = self.n_sph = particles.n
+        self.node_of = np.zeros(0, dtype=np.int32)
         self.solver = None
 
     def bind(self, solver):

@@ -12,6 +12,9 @@
 #   window   the window of copper on copper by every criterion at 32 across R (scenarios/window_cu_resolution.toml,
 #            docs/window.md: resolution dependence; RES to change the rung, e.g. RES=32,64)
 #   verlet   tests/test_verlet.py and test_stages.py on cuda:0, bench_sph.py --skin 0,0.2 (Verlet lists on CUDA)
+#   contact3d  tests/test_contact3d.py on cuda:0 (slow included: the oblique half model against the full one),
+#            then scenarios/oblique_cu.toml (40 across, 40 ns, half model) timed at each of ANGLES (degrees from
+#            the normal, default "30 45"; issue 19: under 10 minutes each on one H100; frames off)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -100,6 +103,24 @@ PY
     T 200 python3 "$REPO/tools/bench_sph.py" --device $dev --sizes 1e4,1e6 --skin 0,0.2,0,0.2 \
       --out "$out/bench_verlet.json" > /dev/null 2> "$out/bench_verlet.log"
     grep "N=" "$out/bench_verlet.log"
+    ;;
+  contact3d)  # 3D penalty contact on CUDA (the neighbour grid shared in the captured step), then the oblique impact
+    WARP_IMPACT_TEST_DEVICES=$dev T 240 python3 -m pytest "$REPO/tests/test_contact3d.py" -q -p no:cacheprovider \
+      -rfExX -m "slow or not slow" --durations=0 > "$out/contact3d_tests.txt" 2>&1
+    tail -12 "$out/contact3d_tests.txt"
+    for a in ${ANGLES:-30 45}; do
+      v=$(python3 -c "import math; t = math.radians($a); print(f'[{500 * math.sin(t)!r}, {-500 * math.cos(t)!r}, 0.0]')")
+      T $(( (budget - 240) / 2 )) python3 -m warp_impact run "$REPO/scenarios/oblique_cu.toml" --device $dev \
+        --set "body.p.velocity=$v" --set output.every=0 --out "$out/oblique_$a" --force --quiet > "$out/oblique_$a.txt" 2>&1
+      python3 - "$out/oblique_$a/summary.json" "$a" <<'PY' 2>&1 | tee -a "$out/oblique.txt"
+import json, sys
+d = json.load(open(sys.argv[1]))
+p = d["bodies"]["p"]
+print(f"angle {sys.argv[2]}: counts {d.get('counts')} steps {d.get('steps')} wall {d.get('wall_time_s')} s "
+      f"energy_error {d.get('energy_error')} p extents x {p.get('x_min')}..{p.get('x_max')} "
+      f"y {p.get('y_min')}..{p.get('y_max')} z ..{p.get('z_max')} momentum {p.get('momentum')} mass {p.get('mass')}")
+PY
+    done
     ;;
   *) echo "unknown stage $stage"; exit 2 ;;
 esac
