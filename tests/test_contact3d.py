@@ -97,6 +97,25 @@ def test_oblique_collision_conserves_momentum_and_angular_momentum(device):
     assert np.abs(l1 - l0).max() < 1e-13 * l_scale
 
 
+def test_verlet_lists_give_the_same_contact(device):
+    """[numerics] neighbour_skin = 0.3: the contact reads the Verlet grid as built (its query radius widened by
+    the skin, ContactSet3D.bind), the totals read it without a build: the oblique collision's bodies' momenta and
+    energies equal the run with a build every step to 1e-9 (round-off of sums in another order; measured
+    5.2e-15, with one build in 80 steps: the whole collision on the first grid)."""
+    out = []
+    for skin in (0.0, 0.3):
+        s = Solver(scene3(oblique_pair()).numerics(neighbour_skin=skin).resolved(), device=device)
+        t0 = s.body_totals()
+        s.advance_to(1e-6)
+        out.append((s.body_totals(), s.stage("sph_neighbours").n_builds(), s.steps(), t0))
+    (a, _, _, a0), (b, builds, steps, b0) = out
+    assert builds < steps / 2
+    assert np.array_equal(a0, b0)
+    slots = [kc.TOT_PX, kc.TOT_PY, kc.TOT_PZ, kc.TOT_KE, kc.TOT_IE]
+    scale = np.abs(a[:, slots]).max(axis=0)
+    assert (np.abs(a[:, slots] - b[:, slots]) <= 1e-9 * scale).all(), (a[:, slots], b[:, slots])
+
+
 def sphere_on_block(quarter=True, speed=100.0):
     """A steel ball (1 mm across, 8 particles) dropped on a block (2 x 0.5 x 2 mm), elastic; quarter=True: the
     quarter model on the symmetry planes x = 0 and z = 0 (326 particles), else the full model (1304)."""
@@ -207,7 +226,7 @@ def test_steps_launch_only_their_contact_kernels(device):
 
 def test_refusals():
     """What 3D contact does not do stops at load with a SceneError naming the key: the kinematic normal (the
-    default), a pair without a [[contact]], friction, heat across the contact, a bond, Verlet lists."""
+    default), a pair without a [[contact]], friction, heat across the contact, a bond."""
     bodies = oblique_pair()
     cases = [(dict(bodies=["a", "b"]), 'key "normal": expected "penalty"'),
              ((), r'\[physics\]: key "contact".*normal = "penalty" for bodies "a" and "b"'),
@@ -217,8 +236,6 @@ def test_refusals():
     for contact, words in cases:
         with pytest.raises(SceneError, match=words):
             scene3(bodies, contact=contact).resolved()
-    with pytest.raises(SceneError, match='key "neighbour_skin"'):
-        scene3(bodies).numerics(neighbour_skin=0.2).resolved()
     scene3(bodies, contact=(), contact_mode="off").resolved()  # no contact: as before
 
 

@@ -655,7 +655,15 @@ class ContactSet3D:
         self.solver = None
 
     def bind(self, solver):
+        """The solver, once its stages exist. The step's query radius: the grid holds each point where the last
+        list build found it (kernels/neighbors.py: x3; every step without a skin), and with [numerics]
+        neighbour_skin a point has moved less than half the skin times its body's smallest support since then
+        (stages/sph.py: Neighbours), so a pair within reach now was within r_penalty + skin x that support."""
         self.solver = solver
+        nb = solver.stage("sph_neighbours")
+        r, body = self.p.radius.numpy(), self.p.body.numpy()
+        reach = max(float(r[body == b].min()) for b in np.unique(body)) * nb.skin
+        self.r_step = float(np.float32(self.r_penalty + reach * (1.0 + 1e-6)))
 
     def _grid(self) -> dict:
         """The neighbour grid's id and points and the extended pair arrays (x, mass, body with images)."""
@@ -670,22 +678,30 @@ class ContactSet3D:
         """The pair forces at x^n into a^n and the step candidate (after the forces, before choose_dt)."""
         p = self.p
         launch(self.K.penalty_force3, p.n, self, self.solver.clocks, device=self.device, half_spacing=p.half_spacing,
-               scene=p.scene, acc=p.acc, **self._grid())
+               scene=p.scene, acc=p.acc, **{**self._grid(), "r_penalty": self.r_step})
 
     def launch(self):
         """No kinematic pass in 3D."""
 
     def penalty_totals(self, plans, totals, slot, elements):
         """The springs' energy at the current positions into the bodies' totals[:, slot] (half of each pair to
-        each side): the grid (and the images) are rebuilt here at x, the step's own are at x^n."""
+        each side), queried within r_penalty + twice the farthest any point is from its place in the grid. The
+        images are refreshed to the current positions first (the next step's mirror stage writes the same values);
+        without a skin the grid is rebuilt here (as the next step does first), with one the Verlet grid is read as
+        it stands (a build here would move the run's next build)."""
         if elements != "particles":
             return
         s = self.solver
         if s.mirror is not None:
             s.stage("sph_mirror").launch()
-        s.stage("sph_neighbours").launch()
+        nb = s.stage("sph_neighbours")
+        if nb.skin == 0.0:
+            nb.launch()
+        g = self._grid()
+        moved = np.linalg.norm(g["x"].numpy() - g["x3"].numpy().astype(np.float64), axis=1).max(initial=0.0)
+        r_tot = float(np.float32((self.r_penalty + 2.0 * moved) * (1.0 + 1e-6)))
         plans["particles"].add(self.K.penalty_energy3, self, slot=slot, totals=totals, half_spacing=self.p.half_spacing,
-                               **self._grid())
+                               **{**g, "r_penalty": r_tot})
 
     def after_import(self):
         """Nothing is kept between steps."""

@@ -1757,11 +1757,6 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                         raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
                                    f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
                                    f"kinematic correction is {NOT_3D})", physics.contact, path=("contact",))
-        if numerics.neighbour_skin > 0:
-            with _at(source, "[numerics]"):
-                raise _Bad(f"0 with contact between bodies (the 3D contact reads the neighbour grid of each step; "
-                           f"Verlet lists with contact are {NOT_3D})", numerics.neighbour_skin,
-                           path=("neighbour_skin",))
     with _at(source, "[numerics]"):
         for key, off in (("artificial_stress", 0.0), ("particle_shift", 0.0), ("sph_inertia", "carried")):
             if getattr(numerics, key) != off:
