@@ -152,7 +152,9 @@ def test_sphere_rebounds_from_block_with_its_energy(device):
                    "+1.19e-4 at 0.15 (ratio 1.6; +9.4e-5 at 0.075), the same in the full model; the springs' "
                    "force is the exact gradient of their energy (test_penalty_force_is_the_gradient_of_its_energy) "
                    "and the 2D penalty SPH bars show the same order (AV off: +8.1e-4, +3.1e-4, +1.4e-4 at cfl "
-                   "0.3 / 0.15 / 0.075): a part that goes as dt of the SPH step's energy, not of the contact")
+                   "0.3 / 0.15 / 0.075), as does one 2D SPH bar without any contact whose halves start at +-20 m/s "
+                   "(+1.5e-3, +6.6e-4, +3.1e-4): a part that goes as dt of the SPH step's energy after an impact, "
+                   "not of the contact")
 def test_rebound_energy_error_is_second_order_in_dt():
     """Halving dt divides the leapfrog's energy error by 4 (criterion: at least 3)."""
     e1, _ = rebound_energy(0.3)
