@@ -119,9 +119,83 @@ def _frame(axis) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(a, e1)
 
 
+# The corner numbering of meshio's (VTK's) cells split into tetrahedra: a hexahedron into six around its 0-6
+# diagonal, a wedge into three, a pyramid into two. Higher-order cells use their corner nodes.
+_TETS = {
+    "tetra": ((0, 1, 2, 3),),
+    "hexahedron": ((0, 1, 2, 6), (0, 2, 3, 6), (0, 3, 7, 6), (0, 7, 4, 6), (0, 4, 5, 6), (0, 5, 1, 6)),
+    "wedge": ((0, 1, 2, 3), (1, 2, 3, 4), (2, 3, 4, 5)),
+    "pyramid": ((0, 1, 2, 4), (0, 2, 3, 4)),
+}
+_CORNERS = {"tetra10": "tetra", "hexahedron20": "hexahedron", "hexahedron27": "hexahedron", "wedge15": "wedge",
+            "pyramid13": "pyramid"}
+
+
+def volume_mesh_tets(path: str) -> np.ndarray:
+    """The 3D cells of a mesh file (meshio) as tetrahedra, (T, 4, 3) float64. ValueError naming what is wrong: no
+    3D cells, a cell type not listed in _TETS, a cell of zero volume."""
+    import meshio
+
+    m = meshio.read(path)
+    pts = np.asarray(m.points, dtype=np.float64)
+    if pts.shape[1] < 3:
+        raise ValueError("points with 3 coordinates (the file's are 2D)")
+    tets, other = [], set()
+    for block in m.cells:
+        kind = _CORNERS.get(block.type, block.type)
+        if kind not in _TETS:
+            if block.dim == 3:
+                other.add(block.type)
+            continue
+        corners = block.data[:, :max(max(t) for t in _TETS[kind]) + 1]
+        for t in _TETS[kind]:
+            tets.append(pts[corners[:, list(t)]])
+    if other:
+        raise ValueError(f"3D cells of the types {', '.join(sorted(_TETS))} (found {', '.join(sorted(other))})")
+    if not tets:
+        raise ValueError(f"3D cells ({', '.join(sorted(_TETS))}); the file has none")
+    tets = np.concatenate(tets)
+    vol = np.abs(tet_volumes(tets))
+    bad = np.flatnonzero(vol <= 1e-12 * np.max(vol))
+    if len(bad):
+        raise ValueError(f"cells of positive volume ({len(bad)} tetrahedra of the split have none, the first with "
+                         f"corners {tets[bad[0]].tolist()})")
+    return tets
+
+
+def tet_volumes(tets: np.ndarray) -> np.ndarray:
+    """Signed volumes of tetrahedra (T, 4, 3)."""
+    e = tets[:, 1:] - tets[:, :1]
+    return np.linalg.det(e) / 6.0
+
+
+def _lattice_in_tets(tets: np.ndarray, s: float) -> np.ndarray:
+    """The points of a cubic lattice of spacing s (anchored half a spacing inside the mesh's bounding box) that
+    lie in the union of the tetrahedra. A point on a face shared by two cells is kept once (the grid's boolean
+    mask); a point on the outer surface up to round-off counts as inside."""
+    lo, hi = tets.reshape(-1, 3).min(axis=0), tets.reshape(-1, 3).max(axis=0)
+    n = np.maximum(1, np.floor((hi - lo) / s + 1e-9).astype(int))
+    origin = lo + 0.5 * ((hi - lo) - (n - 1) * s)  # the lattice centred in the box
+    inside = np.zeros(tuple(n), dtype=bool)
+    e = tets[:, 1:] - tets[:, :1]  # (T, 3, 3): rows are edges from corner 0
+    inv = np.linalg.inv(np.transpose(e, (0, 2, 1)))  # barycentric (l1, l2, l3) = inv @ (p - x0)
+    tol = 1e-9
+    i0 = np.clip(np.ceil((tets.min(axis=1) - origin) / s - tol).astype(int), 0, n - 1)
+    i1 = np.clip(np.floor((tets.max(axis=1) - origin) / s + tol).astype(int), 0, n - 1)
+    for t in range(len(tets)):  # one cell's bounding box of lattice points at a time
+        a, b = i0[t], i1[t]
+        if np.any(b < a):
+            continue
+        g = np.stack(np.meshgrid(*[np.arange(a[k], b[k] + 1) for k in range(3)], indexing="ij"), axis=-1).reshape(-1, 3)
+        lam = (origin + g * s - tets[t, 0]) @ inv[t].T
+        ok = (lam >= -tol).all(axis=1) & (lam.sum(axis=1) <= 1 + tol)
+        inside[tuple(g[ok].T)] = True
+    return origin + np.argwhere(inside) * s
+
+
 def particles_for_solid(shape, spacing: float, planes=()) -> ParticleSet:
     """Particles of a 3D shape (geometry = "3d") on a cubic lattice; ParticleSet.area holds each particle's
-    volume. A box is filled exactly (the spacing along each side adjusted, as a rectangle); a sphere and a
+    volume. A volume mesh file is filled with the lattice points inside its cells (_lattice_in_tets). A box is filled exactly (the spacing along each side adjusted, as a rectangle); a sphere and a
     cylinder's cross-section keep the cubic lattice centred on the centre / axis with an even count across
     (no particle on a plane of symmetry through it), and the cylinder's length is filled exactly. planes:
     (point, unit normal) of the symmetry planes, which cut the shape: the particles on each normal's side are
@@ -154,6 +228,9 @@ def particles_for_solid(shape, spacing: float, planes=()) -> ParticleSet:
         x = (np.asarray(shape.base, dtype=np.float64) + np.outer(U.ravel()[keep], e1) + np.outer(V.ravel()[keep], e2)
              + np.outer(W.ravel()[keep], a))
         vol = np.full(len(x), s * s * dl)
+    elif shape.type == "mesh":  # a volume mesh as a lattice (scene.py has checked the file: volume_mesh_tets)
+        x = _lattice_in_tets(volume_mesh_tets(str(shape.file)), s)
+        vol = np.full(len(x), s ** 3)
     else:
         raise ValueError(f"shape type {shape.type!r} is not a 3D shape")
     for point, normal in planes:  # a particle on a plane (up to round-off) would sit on its own image: dropped

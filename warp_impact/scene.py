@@ -663,7 +663,9 @@ _SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path
                                                              "scene file's folder")},
                                              lambda d: Shape(**d),
                                              "the cells of a mesh file: Wilkins cells as given, SPH one particle "
-                                             "per cell"), **_SOLID_KINDS})
+                                             'per cell; with geometry = "3d" a volume mesh (tetrahedra, hexahedra, '
+                                             "wedges, pyramids) filled with a cubic lattice of the body's spacing"),
+                   **_SOLID_KINDS})
 
 _VELOCITY = _vec2("a velocity [vx, vy] (m/s)", unit="m/s")
 _BODY = {
@@ -1524,7 +1526,7 @@ def _signed_distances(shape: Shape, point, normal) -> list[float]:
         return [g(q) for q in shape.vertices]
     import meshio  # a mesh file: its nodes (read here only for a symmetry line)
 
-    return [g(q) for q in meshio.read(shape.file).points[:, :2]]
+    return [g(q) for q in meshio.read(shape.file).points[:, :len(point)]]
 
 
 def _check_symmetry(b: Boundary, boundaries, bodies: Mapping[str, Body], physics, conduction: bool) -> None:
@@ -1717,11 +1719,38 @@ def _check_body_dim(v: dict, dim: int) -> None:
     if dim == 3:
         if v["method"] != "sph":
             raise _Bad(f'"sph" (mesh (Wilkins) bodies are {NOT_3D})', v["method"], path=("method",))
-        if shape.type not in SOLID_SHAPES:
-            raise _Bad(f"box, cylinder or sphere ({shape.type} is a 2D shape; mesh files are {NOT_3D})", shape.type,
+        if shape.type not in SOLID_SHAPES + ("mesh",):
+            raise _Bad(f"box, cylinder, sphere or mesh (a volume mesh file; {shape.type} is a 2D shape)", shape.type,
                        path=("shape", "type"))
         if any(v["stress"]):
             raise _Bad(f"no initial stress (it is {NOT_3D})", list(v["stress"]), path=("stress",))
+
+
+def _check_volume_mesh(v: dict, path: Path) -> None:
+    """A 3D body's volume mesh file (geometry.volume_mesh_tets): readable, 3D cells of positive volume, a spacing
+    that puts at least two lattice points across it and at most MAX_ELEMENTS in it."""
+    import numpy as np
+
+    from .geometry import tet_volumes, volume_mesh_tets
+
+    try:
+        tets = volume_mesh_tets(str(path))
+    except ValueError as e:
+        raise _Bad(str(e), str(path), path=("shape", "file")) from None
+    except Exception as e:  # meshio's own errors: an unknown format, a truncated file
+        raise _Bad(f"a volume mesh file meshio can read ({type(e).__name__}: {e})", str(path),
+                   path=("shape", "file")) from None
+    if v["spacing"] is None:
+        raise _Bad("the lattice spacing of a 3D mesh shape (m): the mesh's cells are filled with a cubic lattice",
+                   kind="missing", path=("spacing",))
+    ext = tets.reshape(-1, 3).max(axis=0) - tets.reshape(-1, 3).min(axis=0)
+    if v["spacing"] > ext.min() / 2:
+        raise _Bad(f"at most half the smallest side of the mesh's bounding box = {ext.min() / 2:g} m", v["spacing"],
+                   path=("spacing",))
+    n = float(np.abs(tet_volumes(tets)).sum()) / v["spacing"] ** 3
+    if n > MAX_ELEMENTS:
+        raise _Bad(f"a larger spacing (the body would have {n:.3g} particles, at most {MAX_ELEMENTS:.0e})",
+                   v["spacing"], path=("spacing",))
 
 
 def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> None:
@@ -1856,6 +1885,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                     raise _Bad(f"an existing mesh file (relative paths are read from {base})", shape.file,
                                path=("shape", "file"))
                 v["shape"] = dataclasses.replace(shape, file=str(p))
+                if dim == 3:  # a volume mesh filled with a lattice: the spacing is the lattice's
+                    _check_volume_mesh(v, p)
                 v["spacing"] = 0.0 if v["spacing"] is None else v["spacing"]
             else:
                 if v["spacing"] is None:
