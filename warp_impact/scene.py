@@ -794,7 +794,8 @@ _CONTACT = {
                  doc='"kinematic": Johnson\'s correction of velocities and positions (inelastic); "penalty": a '
                      "conservative potential: between the particles' disks of two SPH bodies, of nodes or "
                      "particles on a mesh body's boundary segments (frictionless, without master, corner, sph_mass, "
-                     "sph_surface; with a mesh body cfl <= 0.5)"),
+                     "sph_surface; with a mesh body cfl <= 0.5); geometry = \"3d\": between particles' spheres, the "
+                     "only contact there (docs/methods.md: 3D contact)"),
     "bond": _F(_BOND, None, doc="bonding contact: slave SPH particles that meet the criterion while in contact are "
                                 "tied to the master surface (no separating normal, no tangential relative velocity) "
                                 "until released (docs/methods.md: bonding contact); kinematic, SPH slaves, one pass",
@@ -1774,10 +1775,17 @@ def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> N
 def _check_3d(source: str, physics, numerics, materials, used, bodies, boundaries, contacts, initial,
               conduction: bool) -> None:
     """What geometry = "3d" does not do yet is refused here (docs/methods.md: 3D)."""
-    with _at(source, "[physics]"):
-        if physics.contact != "off" and len(bodies) > 1:
-            raise _Bad(f'"off" with more than one body (contact between bodies is {NOT_3D})', physics.contact,
-                       path=("contact",))
+    in_contact = physics.contact != "off" and len(bodies) > 1
+    if in_contact:  # every pair a penalty pair (kernels/contact3d.py; the kinematic correction is 2D only)
+        names = list(bodies)
+        given = {frozenset(c.bodies) for c in contacts}  # their normal is checked below
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                if frozenset((names[a], names[b])) not in given:
+                    with _at(source, "[physics]"):
+                        raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
+                                   f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
+                                   f"kinematic correction is {NOT_3D})", physics.contact, path=("contact",))
     with _at(source, "[numerics]"):
         for key, off in (("artificial_stress", 0.0), ("particle_shift", 0.0), ("sph_inertia", "carried")):
             if getattr(numerics, key) != off:
@@ -1797,9 +1805,13 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                 raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
-    if contacts:
-        with _at(source, _label("contact", {}, 0)):
-            raise _Bad(f"no [[contact]] (contact between bodies is {NOT_3D})", kind="text", path=("bodies",))
+    for i, c in enumerate(contacts):
+        with _at(source, _label("contact", {"name": c.name}, i)):
+            if c.normal != "penalty":
+                raise _Bad(f'"penalty" (the kinematic correction of velocities and positions is {NOT_3D}: set '
+                           'normal = "penalty" for a conservative pair force)', c.normal, path=("normal",))
+            if c.heat == "perfect":
+                raise _Bad(f'"none" (heat across contacts is {NOT_3D})', c.heat, path=("heat",))
     if initial:
         with _at(source, _label("initial", {}, 0)):
             raise _Bad(f"no [[initial]] (initial temperature regions are {NOT_3D})", kind="text", path=("region",))
