@@ -1810,7 +1810,7 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
         given = {frozenset(c.bodies) for c in contacts}  # their normal is checked below
         for a in range(len(names)):
             for b in range(a + 1, len(names)):
-                if frozenset((names[a], names[b])) not in given:
+                if frozenset((names[a], names[b])) not in given and physics.contact != "listed":
                     with _at(source, "[physics]"):
                         raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
                                    f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
