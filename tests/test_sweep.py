@@ -202,15 +202,55 @@ def test_workers_and_scheduler_exclude_each_other(tmp_path):
     assert main(["sweep", str(f), "--workers", "0"]) == 2
 
 
-def test_a_3d_base_scene_is_refused_until_the_metrics_are_3d(tmp_path):
-    """The sweep metrics (flattening, crater, jet) are planar (metrics.py): a 3D case must stop at load, naming
-    the key, not run and report 2D numbers."""
+def tiny3d(planes=(), velocity=(-200.0, 0.0, 0.0), center=(1e-6, 0.0, 0.0)):
+    """A 3D copper sphere (8 across, thermal off) onto a rigid wall x = 0, with symmetry planes through the
+    origin of the given normals."""
     s = wi.Scene("tiny3d", geometry="3d", end_time=1e-9, precision="float64", device="cpu")
     s.material(library="copper_ofhc")
-    s.body("p", material="copper_ofhc", method="sph",
-           shape={"type": "sphere", "center": [1e-6, 0.0, 0.0], "radius": 1e-6}, spacing=0.25e-6,
-           velocity=[-200.0, 0.0, 0.0])
+    s.body("p", material="copper_ofhc", method="sph", shape={"type": "sphere", "center": list(center), "radius": 1e-6},
+           spacing=0.25e-6, velocity=list(velocity))
     s.boundary("rigid_wall", point=[0.0, 0.0, 0.0], normal=[1.0, 0.0, 0.0])
-    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nparticle = "p"\n', s.to_toml())
-    with pytest.raises(SceneError, match=r'geometry = "3d": sweeps are not available'):
+    for q in planes:
+        s.boundary("symmetry", point=[0.0, 0.0, 0.0], normal=list(q))
+    return s
+
+
+QUARTER = ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])
+
+
+def test_a_3d_sweep_runs_with_the_3d_metrics(tmp_path):
+    """A 3D quarter model sweeps (metrics.py in 3D: in and across the plane of incidence, the full body's
+    figures): its row is the metrics of the same run outside the sweep."""
+    from test_metrics import run_with_metrics
+
+    base = tiny3d(QUARTER)
+    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nparticle = "p"\n', base.to_toml())
+    res = run_sweep(load_sweep(f, out=str(tmp_path / "out")), progress=False)
+    (r,) = res.rows
+    _, m = run_with_metrics(load_sweep(f).cases[0].scene, tmp_path / "alone", "cpu", "p")
+    assert r["status"] == "completed" and r["particles"] == 70  # a quarter of the 280
+    for k, v in m.items():
+        if k != "wall_time_s":
+            assert r[k] == pytest.approx(v, rel=1e-12, nan_ok=True), k  # the same run (round-off of nothing)
+    assert r["flattening_ratio"] > 1.0 and r["flattening_ratio_across"] > 1.0 and r["temperature_p99_particle"] == 293.0
+
+
+@pytest.mark.parametrize("planes, velocity, center, why", [
+    ((QUARTER[0],), (-200.0, 50.0, 0.0), (1e-6, 0.0, 0.0), "approach velocity"),  # the half of no oblique impact
+    (([0.0, 1.0, 0.0],), (-200.0, 0.0, 0.0), (1e-6, 2e-6, 0.0), "does not cut or touch the particle"),
+])
+def test_3d_sweeps_refuse_symmetry_planes_that_mirror_no_particle(tmp_path, planes, velocity, center, why):
+    """The metrics report the full body of a half or quarter particle: a plane must cut (or touch) the
+    particle and hold the impact normal and the approach velocity; else the sweep stops at load, naming it."""
+    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n', tiny3d(planes, velocity, center).to_toml())
+    with pytest.raises(SceneError, match=r"\[metrics\]: case 0: symmetry plane .*" + why):
+        load_sweep(f)
+    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nnormal = [0.0, 1.0, 0.0]\n', tiny3d(QUARTER).to_toml())
+    with pytest.raises(SceneError, match="is not along the impact normal"):  # [metrics] normal across the plane y = 0
+        load_sweep(f)
+    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nnormal = [0.0, 0.0]\n', tiny3d().to_toml())
+    with pytest.raises(SceneError, match=r'\[metrics\]: key "normal": expected a nonzero vector'):
+        load_sweep(f)
+    f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nnormal = [0.0, 1.0]\n', tiny3d().to_toml())
+    with pytest.raises(SceneError, match="the scene's dimension"):
         load_sweep(f)

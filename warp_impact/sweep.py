@@ -23,6 +23,8 @@ Sweep file (TOML; docs/sweeps.md)::
     [metrics]
     particle = "p"                   # default: the scene's only body
     substrate = "s"                  # optional; without it the scene needs a rigid_wall
+    normal = [0.0, 1.0, 0.0]         # optional: the target's outward normal (default: the wall's, else the
+                                     # particle's approach direction; an oblique impact on a substrate needs it)
 
 Keys are ``--set`` paths (scene.py). A quoted dotted key is one whole path and
 its value is used as it is (a table replaces the table); unquoted nested keys
@@ -72,7 +74,7 @@ from typing import Any
 from .scene import SceneError, _show, parse_scene_dict, scene_to_dict, tomllib
 
 TABLES = {"sweep": ("base", "name", "out", "device", "batch"), "grid": None, "zip": None, "set": None,
-          "metrics": ("particle", "substrate")}
+          "metrics": ("particle", "substrate", "normal")}
 FORCED = ("output.every=0",)  # frames are not kept in sweeps
 KILL_ENV = "WARP_IMPACT_SWEEP_KILL_ONCE"  # test hook: "INDEX:MARKER" kills the process running case INDEX once
 TIMING_COLUMNS = ("wall_time_s", "case_time_s", "worker")
@@ -103,6 +105,7 @@ class Sweep:
     params: list            # the varied paths, in column order
     cases: list = field(default_factory=list)
     batch: int | str = 1    # cases per batch (1: one by one; "auto": auto_batch)
+    normal: list | None = None  # [metrics] normal: the target's outward normal (metrics.impact_normal)
 
 
 # --------------------------------------------------------------------------- the sweep file
@@ -205,8 +208,14 @@ def load_sweep(path: str | Path, out: str | None = None, device: str | None = No
     for key in ("particle", "substrate"):
         if key in mt and not (isinstance(mt[key], str) and mt[key]):
             raise bad("metrics", key, f"expected the name of a [[body]], got {_show(mt[key])}")
+    if "normal" in mt and not (isinstance(mt["normal"], list) and len(mt["normal"]) in (2, 3)
+                               and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in mt["normal"])
+                               and any(mt["normal"])):
+        raise bad("metrics", "normal", f"expected a nonzero vector [x, y] or [x, y, z] (the target's outward "
+                                       f"normal), got {_show(mt['normal'])}")
     sw = Sweep(src, name, base, base_data, out or head.get("out") or f"out/{name}", device or head.get("device"),
-               mt.get("particle", ""), mt.get("substrate"), list(grid) + list(zipped), batch=head.get("batch", 1))
+               mt.get("particle", ""), mt.get("substrate"), list(grid) + list(zipped), batch=head.get("batch", 1),
+               normal=[float(c) for c in mt["normal"]] if "normal" in mt else None)
 
     n_zip = lengths.pop() if lengths else 1
     combos = list(itertools.product(*grid.values())) if grid else [()]
@@ -230,11 +239,14 @@ def forced(sw: Sweep) -> list:
 
 
 def _check_metrics(sw: Sweep, scene, src: str, index: int) -> None:
-    from .metrics import impact_normal
+    """The metric bodies exist, the impact has a normal, and symmetry lines / planes mirror the particle into
+    itself (metrics.py reports the full body: each plane cuts the particle, and the impact normal and the
+    approach velocity lie in it; a plane across the impact would mirror the particle into a second one)."""
+    import numpy as np
 
-    if scene.scene.geometry == "3d":  # metrics.py measures flattening, craters and jets in the plane only
-        raise SceneError(f'{src}: [scene] geometry = "3d": sweeps are not available with geometry = "3d" yet '
-                         f"(case {index}: the sweep metrics are two-dimensional)")
+    from .metrics import impact_normal, relative_velocity
+    from .scene import _signed_distances
+
     names = [b.name for b in scene.bodies]
     if not sw.particle:
         if len(names) != 1:
@@ -247,16 +259,30 @@ def _check_metrics(sw: Sweep, scene, src: str, index: int) -> None:
             raise SceneError(f'{src}: [metrics]: key "{key}": expected the name of a [[body]] of case {index}: '
                              f"{', '.join(names)}, got {_show(v)}")
     try:
-        impact_normal(scene, sw.particle, sw.substrate)
+        n = impact_normal(scene, sw.particle, sw.substrate, sw.normal)
     except ValueError as e:
         raise SceneError(f"{src}: [metrics]: case {index}: {e}") from None
+    rel = relative_velocity(scene, sw.particle, sw.substrate)
+    for k, b in enumerate(bd for bd in scene.boundaries if bd.type == "symmetry"):
+        body = scene.body(sw.particle)
+        d = _signed_distances(body.shape, b.point, b.normal)
+        off = min(d) > 1e-9 * max(body.spacing, max(d) - min(d))  # a gap between the particle and its image
+        why = ("does not cut or touch the particle (its mirror image would be a second particle)" if off else
+               "is not along the impact normal" if abs(np.dot(n, b.normal)) > 1e-9 else
+               "is not along the particle's approach velocity"
+               if abs(np.dot(rel, b.normal)) > 1e-9 * max(np.linalg.norm(rel), 1e-300) else "")
+        if why:
+            raise SceneError(f"{src}: [metrics]: case {index}: symmetry {'plane' if len(n) == 3 else 'line'} "
+                             f"{b.name or k} (normal {list(b.normal)}) {why}: the metrics report the full body "
+                             "of a half or quarter particle")
 
 
 def case_id(scene, sw: Sweep) -> str:
     """12 hex digits of a hash of the resolved scene (output, device and source left out) and the metric bodies."""
     d = scene_to_dict(scene)
     d.pop("source"), d.pop("output"), d["scene"].pop("device")
-    d["metrics"] = [sw.particle, sw.substrate]
+    d["metrics"] = [sw.particle, sw.substrate] + ([sw.normal] if sw.normal is not None else [])  # ids of sweeps
+    # without a normal as before (a rerun skips their cases)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -265,7 +291,7 @@ def case_id(scene, sw: Sweep) -> str:
 def case_spec(sw: Sweep, case: Case, scratch: str | None) -> dict:
     return {"index": case.index, "id": case.id, "base_data": sw.base_data, "base": str(sw.base),
             "source": f"{sw.path}: case {case.index}: {sw.base}", "overrides": case.overrides + forced(sw),
-            "particle": sw.particle, "substrate": sw.substrate, "scratch": scratch}
+            "particle": sw.particle, "substrate": sw.substrate, "normal": sw.normal, "scratch": scratch}
 
 
 def _kill_hook(index: int) -> None:
@@ -297,7 +323,8 @@ def _payload(spec: dict, scene, snaps: dict, folder: Path, case_time: float) -> 
     from .metrics import coating_metrics
 
     summary = json.loads((folder / "summary.json").read_text())
-    metrics = coating_metrics(scene, snaps["start"], snaps["end"], summary, spec["particle"], spec["substrate"])
+    metrics = coating_metrics(scene, snaps["start"], snaps["end"], summary, spec["particle"], spec["substrate"],
+                              spec.get("normal"))
     return {"index": spec["index"], "id": spec["id"], "metrics": metrics, "summary": summary,
             "history": (folder / "history.csv").read_text(), "case_time_s": case_time,
             "worker": f"{socket.gethostname()}:{os.getpid()}" + (f":gpu{os.environ[PINNED_ENV]}"
@@ -398,9 +425,10 @@ def auto_slots(scenes: list) -> int:
 
 
 def estimated_case_size(scene) -> float:
-    """A case's elements, estimated as its bodies' areas over their spacings squared (to find the largest
-    case; a mesh file's body counts as one spacing squared: its size is read only when built)."""
-    def area(shape):
+    """A case's elements, estimated as its bodies' areas over their spacings squared, in 3D volumes over
+    spacings cubed (to find the largest case; a mesh file's body counts as one spacing squared: its size is
+    read only when built; a symmetry plane's cut is not counted)."""
+    def size(shape):
         if shape.type == "rectangle":
             return abs(shape.size[0] * shape.size[1])
         if shape.type == "disk":
@@ -408,9 +436,16 @@ def estimated_case_size(scene) -> float:
         if shape.type == "polygon":
             x, y = zip(*shape.vertices)
             return 0.5 * abs(sum(x[i] * y[i - 1] - x[i - 1] * y[i] for i in range(len(x))))
+        if shape.type == "box":
+            return abs(shape.size[0] * shape.size[1] * shape.size[2])
+        if shape.type == "sphere":
+            return 4.0 / 3.0 * math.pi * shape.radius ** 3
+        if shape.type == "cylinder":
+            return math.pi * shape.radius ** 2 * shape.length
         return 0.0
 
-    return sum(area(b.shape) / b.spacing ** 2 if b.spacing > 0 else 1.0 for b in scene.bodies)
+    dim = 3 if scene.scene.geometry == "3d" else 2
+    return sum(size(b.shape) / b.spacing ** dim if b.spacing > 0 else 1.0 for b in scene.bodies)
 
 
 STREAM_TASK = 8  # on dask: a task streams up to this many times its slots of cases (a killed worker loses them)
