@@ -12,6 +12,8 @@
 #   window   the window of copper on copper by every criterion at 32 across R (scenarios/window_cu_resolution.toml,
 #            docs/window.md: resolution dependence; RES to change the rung, e.g. RES=32,64)
 #   verlet   tests/test_verlet.py and test_stages.py on cuda:0, bench_sph.py --skin 0,0.2 (Verlet lists on CUDA)
+#   sphere3d tools/sphere_wall_3d.py: the 3D quarter sphere on a wall against axisymmetry above the CPU's rungs
+#            (ACROSS, default 24,48 across R; docs/validation/sphere_wall_3d.md; GPU, not run yet)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -100,6 +102,11 @@ PY
     T 200 python3 "$REPO/tools/bench_sph.py" --device $dev --sizes 1e4,1e6 --skin 0,0.2,0,0.2 \
       --out "$out/bench_verlet.json" > /dev/null 2> "$out/bench_verlet.log"
     grep "N=" "$out/bench_verlet.log"
+    ;;
+  sphere3d)  # GPU, not run yet: the rungs above the CPU's 6-24 across R (3D quarter model and its axisymmetric twin)
+    T "$budget" python3 "$REPO/tools/sphere_wall_3d.py" --device $dev --across ${ACROSS:-24,48} \
+      --json "$out/sphere_wall_3d.json" --markdown > "$out/sphere_wall_3d.md" 2> "$out/sphere_wall_3d.log"
+    cat "$out/sphere_wall_3d.md"; grep -v "^Module" "$out/sphere_wall_3d.log" | tail -3 | cut -c1-400
     ;;
   *) echo "unknown stage $stage"; exit 2 ;;
 esac
