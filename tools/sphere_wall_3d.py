@@ -22,13 +22,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RADIUS = 5.0e-6  # m: the scenes' sphere
 COMPARED = ("flattening_ratio", "flattening_ratio_across", "temperature_p99_particle", "peak_temperature_particle",
-            "jet_length", "rebound_velocity", "energy_error", "height")
+            "temperature_p95", "temperature_p90", "temperature_mean", "top_percent_elements", "jet_length",
+            "rebound_velocity", "energy_error", "height")
 
 
 def run_one(geometry: str, across: int, device: str, speed: float | None, temperature: float | None,
             sets: list) -> dict:
     """One scene (geometry "3d" or "axi") at `across` particles across the radius: its metrics and costs."""
-    from warp_impact.metrics import coating_metrics, snapshot
+    import numpy as np
+
+    from warp_impact.metrics import coating_metrics, mass_percentile, snapshot
     from warp_impact.runner import run_scenes
     from warp_impact.scene import load_scene
 
@@ -44,7 +47,13 @@ def run_one(geometry: str, across: int, device: str, speed: float | None, temper
         s = run_scenes([scene], [Path(tmp) / "run"], device,  # a failed run too: its metrics where it stopped
                        probes=[lambda solver, when: snaps.update({when: snapshot(solver)})])[0]
     m = coating_metrics(scene, snaps["start"], snaps["end"], s, "p")
-    b = s["bodies"]["p"]
+    b, e = s["bodies"]["p"], snaps["end"]
+    t, w = e.hot_t, e.hot_m  # diagnostics beside the metric: lower percentiles, the mass mean, and how many
+    # elements hold the hottest 1 % of the mass (in axisymmetry a few rim rings)
+    hottest = np.cumsum(w[np.argsort(t)[::-1]]) / w.sum()
+    m.update(temperature_p95=mass_percentile(t, w, 0.95), temperature_p90=mass_percentile(t, w, 0.90),
+             temperature_mean=float(np.dot(t, w) / w.sum()),
+             top_percent_elements=int(np.searchsorted(hottest, 0.01) + 1))
     m.update(height=b["x_max"] - b["x_min"], particles=s["counts"]["particles"], steps=s["steps"],
              status=s["status"], error=s.get("error", ""), case_time_s=time.perf_counter() - t0, device=s["device"])
     return m
@@ -67,7 +76,7 @@ def compare(across: int, device: str = "cpu", speed: float | None = None, temper
 
 def markdown(rows: list) -> str:
     head = ("| across R | model | particles | steps | wall (s) | flattening | across | p99 T (K) | peak T (K) | "
-            "jet (um) | height / R | rebound (m/s) | energy error |")
+            "p95 T (K) | mean T (K) | hottest 1 % in | jet (um) | height / R | rebound (m/s) | energy error |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rows:
         for name in ("axi", "3d"):
@@ -79,13 +88,15 @@ def markdown(rows: list) -> str:
             lines.append(f"| {r['across']} | {'axisymmetric' if name == 'axi' else '3D quarter'} | {m['particles']} | "
                          f"{m['steps']} | {m['wall_time_s']:.1f} | {m['flattening_ratio']:.4f} | "
                          f"{m['flattening_ratio_across']:.4f} | {m['temperature_p99_particle']:.1f} | "
-                         f"{m['peak_temperature_particle']:.1f} | {m['jet_length'] * 1e6:.3f} | "
+                         f"{m['peak_temperature_particle']:.1f} | {m['temperature_p95']:.1f} | "
+                         f"{m['temperature_mean']:.1f} | {m['top_percent_elements']} | {m['jet_length'] * 1e6:.3f} | "
                          f"{m['height'] / RADIUS:.4f} | {m['rebound_velocity']:.2f} | {m['energy_error']:+.4f} |")
         if "ratio" in r:
             q = r["ratio"]
             lines.append(f"| {r['across']} | 3D / axi | | | | {q['flattening_ratio'] - 1:+.2%} | "
                          f"{q['flattening_ratio_across'] - 1:+.2%} | {q['temperature_p99_particle'] - 1:+.2%} | "
-                         f"{q['peak_temperature_particle'] - 1:+.2%} | {q['jet_length'] - 1:+.1%} | "
+                         f"{q['peak_temperature_particle'] - 1:+.2%} | {q['temperature_p95'] - 1:+.2%} | "
+                         f"{q['temperature_mean'] - 1:+.2%} | | {q['jet_length'] - 1:+.1%} | "
                          f"{q['height'] - 1:+.2%} | | |")
     return "\n".join(lines)
 
@@ -100,9 +111,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the rows here")
     ap.add_argument("--markdown", action="store_true", help="print the table")
     a = ap.parse_args(argv)
-    import warp as wp
+    from warp_impact.sweep import _quiet_warp
 
-    wp.config.quiet = True
+    _quiet_warp()
     rows = []
     for n in (int(x) for x in a.across.split(",")):
         r = compare(n, a.device, a.speed, a.temperature, a.sets)
