@@ -219,13 +219,13 @@ def sphere_wall_tool():
 # Measured on the 2-core CPU (tools/sphere_wall_3d.py --across 12; docs/validation/sphere_wall_3d.md)
 MEASURED_12 = ("missed: flattening ratio 1.6417 (3D quarter, 1802 particles) against 1.5748 (axisymmetric, 224), "
                "+4.2 %; 99th-percentile temperature 702.6 K against 763.9 K, -8.0 % (peak 827.4 K against 849.7 K); "
-               "the final heights agree to -0.9 %. The 3D jet sheet on the wall tears into free particles that run on "
-               "where the rings of axisymmetry keep their hoop stress, and the axisymmetric percentile rests on a "
-               "few rim rings (docs/validation/sphere_wall_3d.md)")
+               "the final heights agree to -1.0 %, the mass-mean temperatures to -1.2 %. The flattening is the jet "
+               "sheet's reach on the wall (its edge particles part in 3D, rings cannot: likely), and the "
+               "axisymmetric percentile rests on 2 rim rings (docs/validation/sphere_wall_3d.md)")
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=MEASURED_12)
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=MEASURED_12)
 def test_sphere_on_a_wall_against_axisymmetry():
     """Issue 19: a copper sphere (5 um, 300 K) on a rigid wall at 300 m/s, 12 particles across the radius,
     plastic heating on, adiabatic: the 3D quarter model (scenarios/sphere_wall_3d.toml) within 2 % of the
