@@ -171,6 +171,87 @@ def test_a_mirrored_half_and_quarter_report_the_full_body():
     assert cut["flattening_ratio_across"] == pytest.approx((2.5 * (2.5 - 0.5) + 1) / (2.5 - 0.5 + 1), rel=1e-12)
 
 
+SUBSTRATE3 = """
+[scene]
+name = "m3s"
+geometry = "3d"
+end_time = 1e-9
+precision = "float64"
+device = "cpu"
+
+[physics]
+contact = "off"
+
+[[material]]
+library = "copper_ofhc"
+
+[[body]]
+name = "p"
+material = "copper_ofhc"
+method = "sph"
+shape = {{ type = "sphere", center = {center}, radius = 3e-6 }}
+spacing = 1e-6
+velocity = {velocity}
+
+[[body]]
+name = "s"
+material = "copper_ofhc"
+method = "sph"
+shape = {{ type = "box", origin = [-4e-6, -8e-6, -8e-6], size = [4e-6, 16e-6, 16e-6] }}
+spacing = 1e-6
+"""
+
+
+def test_a_crater_in_a_substrate_with_a_given_normal_and_its_mirrored_half():
+    """The flattened lattice pressed a depth d into a lattice substrate (its surface under the splat moved
+    down by d), in a rotated frame, an oblique approach; [metrics] normal gives the substrate's normal (without
+    it the normal would be the approach direction). Crater depth d, the splat's widths as on a wall, the
+    interface layer's peak (the substrate's surface under the splat counts, its depths do not), the rebound
+    relative to the substrate; the half model (cut by the plane of incidence) gives the same figures."""
+    Q = rotation(5)
+    d = 0.7 * S
+    k = (np.arange(-8, 8) + 0.5) * S
+    sub0 = np.stack(np.meshgrid((np.arange(-4, 0) + 0.5) * S, k, k, indexing="ij"), axis=-1).reshape(-1, 3)
+    sub1 = sub0.copy()
+    sub1[(np.abs(sub0[:, 1]) < 5 * S) & (np.abs(sub0[:, 2]) < 5 * S), 0] -= d
+    ts = np.full(len(sub0), 300.0)
+    surface = (sub0[:, 0] == -0.5 * S) & (np.abs(sub0[:, 1]) == 1.5 * S) & (np.abs(sub0[:, 2]) == 1.5 * S)
+    ts[surface] = 1111.0  # under the splat, a spacing from its lowest layer: counts
+    ts[(sub0[:, 0] == -3.5 * S) & (np.abs(sub0[:, 2]) == 0.5 * S)] = 3333.0  # deep: does not count
+    out = {}
+    o = sphere_offsets()
+    for name, planes in (("full", []), ("half", [Q[:, 2]])):
+        keep_s = sub0[:, 2] > 0 if planes else np.ones(len(sub0), bool)
+        start_p, end_p, tp, _ = states(Q, o[:, 2] > 0 if planes else None)
+        frac = 0.5 if planes else 1.0
+        snaps = []
+        for sp, xs in ((start_p, sub0), (end_p, sub1)):
+            xp = sp.x - (d * Q[:, 0] if sp is end_p else 0.0)
+            x = np.concatenate([xp, xs[keep_s] @ Q.T])
+            body = np.r_[np.zeros(len(xp), int), np.ones(keep_s.sum(), int)]
+            T = np.r_[tp, ts[keep_s]]
+            ms = 50e-12 * frac
+            mom = np.stack([sp.momentum[0], ms * Q @ ([-10.0, 0.0, 0.0] if sp is end_p else [0.0, 0.0, 0.0])])
+            hot_m = np.r_[sp.hot_m, np.full(keep_s.sum(), ms / keep_s.sum())]
+            snaps.append(Snapshot(x, np.full(len(x), 0.5 * S), body, x.copy(), T, body, np.array([sp.mass[0], ms]),
+                                  mom, hot_m))
+        text = SUBSTRATE3.format(center=json.dumps(list(Q @ [R + UM, 0, 0])),
+                                 velocity=json.dumps(list(Q @ [-300.0, 100.0, 0.0])))
+        sc = parse_scene_text(text + "".join(PLANE.format(json.dumps(list(q))) for q in planes), "<m3s>")
+        summary = {"bodies": {"p": {"peak_temperature": 2500.0}, "s": {"peak_temperature": 3333.0}},
+                   "energy_error": -0.1, "wall_time_s": 2.0}
+        out[name] = coating_metrics(sc, *snaps, summary, "p", "s", normal=Q[:, 0])
+    m = out["full"]
+    assert m["crater_depth"] == pytest.approx(d, rel=1e-12)
+    assert m["flattening_ratio"] == pytest.approx((2 * 2.5 * 3.0 + 1) / 6, rel=1e-12)
+    assert m["flattening_ratio_across"] == pytest.approx((2 * 2.5 * 2.5 + 1) / 6, rel=1e-12)
+    assert m["rebound_velocity"] == pytest.approx(50.0, rel=1e-12)  # 40 - (-10) along n
+    assert m["peak_temperature_interface"] == 1111.0 and m["peak_temperature_substrate"] == 3333.0
+    assert np.dot(impact_normal(sc, "p", "s"), Q[:, 0]) < 0.99  # without [metrics] normal: the approach direction
+    for k, v in m.items():
+        assert out["half"][k] == pytest.approx(v, rel=1e-12, nan_ok=True), k
+
+
 def test_mass_weighted_percentile():
     """The distribution function at the distinct values, linear between them: known answers, and the same figure
     for a model and for its mirror images (equal values merge)."""
