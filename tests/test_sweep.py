@@ -254,3 +254,22 @@ def test_3d_sweeps_refuse_symmetry_planes_that_mirror_no_particle(tmp_path, plan
     f = write(tmp_path, '[sweep]\nbase = "base.toml"\n[metrics]\nnormal = [0.0, 1.0]\n', tiny3d().to_toml())
     with pytest.raises(SceneError, match="the scene's dimension"):
         load_sweep(f)
+
+
+def test_an_oblique_half_model_on_a_substrate_loads_with_its_normal(tmp_path):
+    """scenarios/oblique_cu.toml (a half model cut by its plane of incidence z = 0) sweeps with [metrics] normal
+    (the substrate's, y): t along the particle's tangential approach (x), b across the plane of incidence."""
+    from pathlib import Path
+
+    from warp_impact.metrics import directions, impact_normal
+
+    base = Path(__file__).resolve().parents[1] / "scenarios" / "oblique_cu.toml"
+    f = write(tmp_path, f'[sweep]\nbase = "{base}"\n[metrics]\nparticle = "p"\nsubstrate = "s"\n'
+                        'normal = [0.0, 1.0, 0.0]\n')
+    sw = load_sweep(f)
+    sc = sw.cases[0].scene
+    n = impact_normal(sc, "p", "s", sw.normal)
+    t, b = directions(sc, "p", "s", n)
+    assert n.tolist() == [0.0, 1.0, 0.0] and t.tolist() == [1.0, 0.0, 0.0] and b.tolist() == [0.0, 0.0, -1.0]
+    f2 = write(tmp_path, f'[sweep]\nbase = "{base}"\n[metrics]\nparticle = "p"\nsubstrate = "s"\n')
+    assert load_sweep(f2).cases[0].id != sw.cases[0].id  # the normal is part of a case's id
