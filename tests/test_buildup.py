@@ -166,6 +166,7 @@ def test_porosity_of_a_known_arrangement():
     (["output.checkpoint_every=1e-9"], "checkpoint_every = 0"),
     (["physics.contact=\"off\""], "contact on"),
     (["stream.0.bond={temperature = 500.0, tensile_strength = 1e9}", "physics.thermal=false"], "thermal = true"),
+    (['stream.0.normal="penalty"'], 'no bond and no friction with normal = "penalty"'),
 ])
 def test_refused_with_scene_error(sets, words):
     with pytest.raises(SceneError, match=None) as e:
@@ -187,14 +188,16 @@ def test_coating_of_60_particles(tmp_path):
     """scenarios/coating_buildup.toml: 60 copper particles (lognormal about 10 um, normal about 600 m/s) on a
     copper substrate (SPH, on a rigid support, held at its sides), plane strain, CPU. What it must show
     (issue 19, item 4): every particle inserted, the deposit's thickness, porosity and bonded fraction, the
-    energy error (printed; the figure written). Measured on the 2-core CPU (docs/coating.md): 9130 steps,
-    energy_error -0.351, momentum_error 2.3e-16, porosity 0.0200, thickness mean 30.1 um, max 38.2 um, bonded
-    0.517, deposited 1.0 (bonded 0.617 before main's bond release rule of 2026-12-18). Bounds: momentum at
-    round-off (the contacts and ties exchange impulse pairs, the walls' impulse is counted); energy_error <=
-    round-off (the kinematic contact, the ties and the walls are inelastic: nothing may be made) and above -0.45
-    (regression bound around the measured -0.351: the kinematic
-    contact's loss at 4 particles across the smallest radius); porosity < 0.1, thickness > one mean diameter,
-    bonded fraction > 0.4, deposited fraction > 0.9 (regression bounds around the measured values)."""
+    energy accounted for (printed; both figures written). Measured on the 2-core CPU (docs/coating.md): 9130
+    steps, momentum_error 2.3e-16, porosity 0.0200, thickness mean 30.1 um, max 38.2 um, bonded 0.517,
+    deposited 1.0; the ledger ([output] dissipation): 3.044 J/m dissipated by the contact passes and their ties,
+    0.0047 J/m by the walls, of 9.163 J/m brought in (0.333), energy_error with them counted -0.0187 (-0.351
+    without). Bounds: momentum at round-off (the contacts and ties exchange impulse pairs, the walls' impulse is
+    counted); |energy_error| < 0.05 (the ledger's O(dt) residual: -0.0036 on 6 particles at cfl 0.3, -0.0011 at
+    0.1; a regression bound around the measured -0.0187); the dissipated share in (0.25, 0.45) (regression
+    bound around 0.333: the kinematic contact's loss at 4 particles across the smallest radius); no contact pair
+    missed, fewer pairs than all; porosity < 0.1, thickness > one mean diameter, bonded fraction > 0.4,
+    deposited fraction > 0.9 (regression bounds around the measured values)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("coating_buildup", ROOT / "scenarios" / "coating_buildup.py")
@@ -208,11 +211,15 @@ def test_coating_of_60_particles(tmp_path):
     print(json.dumps(fig.numbers(s)))
     assert s["status"] == "completed" and st["inserted"] == st["count"] >= 50
     assert s["momentum_error"] < 1e-12
-    assert -0.45 < s["energy_error"] <= 1e-12
+    assert abs(s["energy_error"]) < 0.05
+    assert 0.25 < s["dissipation"]["total"] / st["inserted_energy"] < 0.45
+    assert st["pairs"]["missed"] == 0 and st["pairs"]["in_contact"] < st["pairs"]["all"]
     assert 0.0 <= dep["porosity"] < 0.1
     assert dep["thickness_mean"] > np.mean([p["diameter"] for p in st["particles"]])
     assert st["bonded_fraction"] > 0.4 and st["deposited_fraction"] > 0.9
     png = fig.figure(s, end, tmp_path / "deposit.png")
+    assert png.stat().st_size > 10000
+    png = fig.energy_figure(s, tmp_path / "out" / "history.csv", tmp_path / "energy.png")
     assert png.stat().st_size > 10000
 
 
@@ -224,3 +231,73 @@ def test_api_stream_entry():
     st = d.pop("stream")[0]
     s = wi.Scene.from_dict(d).stream(st.pop("count"), **st)
     assert s.resolved().streams == scene().streams
+
+
+def test_pairs_that_cannot_meet_are_dropped_with_identical_results(tmp_path):
+    """Contact pairs are generated only for bodies that can meet before the next stop (buildup.near_pairs: their
+    boxes closer than the distance they can travel plus the contact's reach), the Solver rebuilt (a restart)
+    when new ones can: on a wide substrate with particles far apart some pairs are never generated, none came
+    within reach without being in contact ("missed"), and the run is the one with every pair bit for bit
+    (tolerance: none; a pair whose bodies are out of the contact search's reach finds no feature and exchanges
+    nothing, and the check every PAIR_STEPS steps reads the state: export_state / import_state mid-leapfrog go
+    on bit for bit): every state array at every stop, the history and the bodies' totals."""
+    wide = copy.deepcopy(BASE)
+    wide["body"][0].update(method="sph", shape={"type": "rectangle", "origin": [-30e-6, -4e-6], "size": [60e-6, 4e-6]})
+    wide["stream"][0].update(count=4, x_range=[-24e-6, 24e-6], gap=10e-6)  # 20 ns to fall: pairs join mid-run
+    sc = scene(f"scene.end_time={8 * INTERVAL}", data=wide)
+    got = {}
+    for name, every in (("near", False), ("all", True)):
+        states = {}
+        s = buildup.run_buildup(sc, tmp_path / name, all_pairs=every, on_stop=lambda sv, t: states.__setitem__(
+            t, copy.deepcopy(sv.export_state())))
+        got[name] = (s, states, (tmp_path / name / "history.csv").read_text())
+    (near, st_near, h_near), (every, st_all, h_all) = got["near"], got["all"]
+    pn, pa = near["stream"]["pairs"], every["stream"]["pairs"]
+    assert pa["in_contact"] == pa["all"] == 10 and pn["in_contact"] < pn["all"] and pn["missed"] == 0
+    assert h_near == h_all and near["bodies"] == every["bodies"] and near["energy_error"] == every["energy_error"]
+    assert st_near.keys() == st_all.keys()
+    assert pn["rebuilds"] > 0  # pairs joined mid-run (the particles fall 10 um: none is near at its insertion)
+    for t in st_all:
+        a, b = st_near[t], st_all[t]
+        # counters, contact/x3: the held zero steps at a stop (their number depends on where a chunk of steps
+        # ends: the pairs are checked every PAIR_STEPS) count and re-gather the contact points' positions at
+        # the stop, which the next step gathers anew; everything else bit for bit
+        skip = {"totals", "counters", "contact/x3"}
+        if "contact/h_a" not in a:  # no pair in contact yet: no contact stage work, nothing found in the other
+            skip.add("contact/active")
+            for k in set(b) - set(a):
+                assert np.all(b[k] == (-1 if k in ("contact/h_a", "contact/h_a2") else 0)), (t, k)
+        assert set(a) <= set(b)
+        for k in set(a) - skip:
+            assert a[k].shape == b[k].shape and a[k].tobytes() == b[k].tobytes(), (t, k)
+
+
+def test_penalty_stream_is_conservative(tmp_path):
+    """[[stream]] normal = "penalty": the particles meet the substrate and each other through the conservative
+    springs (no kinematic pass: the ledger's contact share is exactly 0), so with an SPH substrate on a wall
+    the only named loss is the wall's and energy_error, the ledger counted, is the leapfrog's residual.
+    Measured (CPU): energy_error +5.6e-5 (the walls 1.4e-4 J/m); bound 1e-3, a regression bound around it."""
+    d = copy.deepcopy(BASE)
+    d["body"][0]["method"] = "sph"
+    d["boundary"] = [{"type": "rigid_wall", "point": [0.0, -4e-6], "normal": [0.0, 1.0]}]
+    d["stream"][0].pop("bond")
+    s = buildup.run_buildup(scene('stream.0.normal="penalty"', "output.dissipation=true", data=d), tmp_path / "pen")
+    assert all(c["normal"] == "penalty" for c in s["contacts"])
+    assert s["dissipation"]["contact"] == 0.0 and s["dissipation"]["walls"] >= 0.0
+    assert abs(s["energy_error"]) < 1e-3
+
+
+def test_frames_during_build_up(tmp_path):
+    """A frame at every output stop from the first SPH body on, each with the particles in at that time (the
+    count grows by each inserted particle's: FrameWriter varying_particles), the mesh substrate in every one."""
+    import h5py
+
+    s = buildup.run_buildup(scene(f"output.every={INTERVAL}"), tmp_path / "f")
+    with h5py.File(tmp_path / "f" / "frames.vtkhdf", "r") as f:
+        g = f["VTKHDF/particles"]
+        n = g["NumberOfPoints"][()].tolist()
+        times = g["Steps/Values"][()].tolist()
+        assert int(f["VTKHDF/mesh/Steps"].attrs["NSteps"]) == len(times)
+    # the substrate is a mesh: no particle at t = 0 (the first particle comes in then: it is in the first frame)
+    assert times == pytest.approx([0.0, INTERVAL, 2 * INTERVAL, 3 * INTERVAL], abs=1e-18)
+    assert n[0] < n[1] < n[2] == n[3] == s["counts"]["particles"]  # particles 0, 1, 2 arrive at 0, 1, 2 intervals

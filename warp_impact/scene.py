@@ -871,6 +871,9 @@ _STREAM = {
                                 "the particles before it; docs/methods.md: bonding contact)",
                shown="none (no bonding)"),
     "friction": _F(_nonneg(), 0.0, doc="the Coulomb coefficient of those pairs' kinematic contact"),
+    "normal": _F(_enum("kinematic", "penalty"), "kinematic",
+                 doc='those pairs\' contact ([[contact]] normal): "kinematic" (inelastic, bonds possible) or '
+                     '"penalty" (conservative springs between the particles\' disks; no bond, no friction)'),
     "deposit_cell": _F(_pos("m"), None, doc="the side of the square cells of the porosity count (summary.json "
                                             "stream.deposit)", shown="half the spacing"),
 }
@@ -887,12 +890,12 @@ def _device_check() -> _Check:
 
 
 def _contact_check() -> _Check:
-    desc = 'one of "auto", "on", "off" (or true / false)'
+    desc = 'one of "auto", "on", "listed", "off" (or true / false)'
 
     def fn(v):
         if isinstance(v, bool):
             return "on" if v else "off"
-        if v in ("auto", "on", "off"):
+        if v in ("auto", "on", "listed", "off"):
             return v
         raise _Bad(desc, v)
     return _Check(desc, fn)
@@ -935,7 +938,9 @@ _PHYSICS = {
                                          "thermal.conductivity > 0 (free surfaces adiabatic); every body's "
                                          "material then needs thermal"),
     "contact": _F(_contact_check(), "auto", doc='"auto" / "on" (true): rigid walls act and every pair of bodies '
-                                                'is in contact; "off" (false): neither, no [[contact]] allowed'),
+                                                'is in contact; "listed": rigid walls act and only the pairs of '
+                                                '[[contact]] entries are in contact; "off" (false): neither, no '
+                                                '[[contact]] allowed'),
 }
 _OUTPUT = {
     "dir": _F(_text("a folder path (string)"), None,  # None -> "out/<scene name>"
@@ -950,6 +955,11 @@ _OUTPUT = {
     "checkpoint_every": _F(_nonneg("s"), 0.0,
                            doc="simulated time between checkpoint.h5 writes (at the first history or frame stop "
                                "at or after each multiple, and at the end); 0: none"),
+    "dissipation": _F(_boolean(), False,
+                      doc="measure the kinetic energy (J; per unit depth in plane strain) that the kinematic contact "
+                          "passes (bond ties included) and the rigid walls remove, at each step's synchronous "
+                          "velocity: summary.json \"dissipation\", counted in energy_error (SPH bodies in 2D, "
+                          "frictionless walls; docs/methods.md: dissipation)"),
 }
 _VISCOSITY = _table({
     "linear": _F(_nonneg(), 0.5, doc="linear coefficient alpha in mu_ij"),
@@ -1138,6 +1148,7 @@ class Output:
     format: str = _d(_OUTPUT, "format")
     history_every: float = _d(_OUTPUT, "history_every")   # resolved: end_time / 200 for 0 in the file
     checkpoint_every: float = _d(_OUTPUT, "checkpoint_every")
+    dissipation: bool = _d(_OUTPUT, "dissipation")
 
 
 @dataclass(frozen=True)
@@ -1317,6 +1328,7 @@ class Stream:
     temperature: float = _d(_STREAM, "temperature")
     bond: Bond | None = None
     friction: float = _d(_STREAM, "friction")
+    normal: str = _d(_STREAM, "normal")
     deposit_cell: float | None = _d(_STREAM, "deposit_cell")  # m; None: half the spacing
 
     def arrival(self, k: int) -> float:
@@ -1643,11 +1655,28 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
             if settings.end_time < last:
                 raise _Bad(f"an end_time at or after the last arrival, start + (count - 1) interval = {last:g} s "
                            f"([scene] end_time = {settings.end_time:g} s)", st.interval, path=("interval",))
+            if st.normal == "penalty" and (st.bond is not None or st.friction > 0):
+                raise _Bad('no bond and no friction with normal = "penalty" (the bond ties the kinematic '
+                           "correction's contact points; the springs are frictionless)", kind="text",
+                           path=("bond" if st.bond is not None else "friction",))
             if st.bond is not None and st.bond.temperature is not None and not physics.thermal:
                 raise _Bad("[physics] thermal = true for a temperature criterion (else the temperature does not "
                            "change)", kind="text", path=("bond", "temperature"))
             out.append(st)
     return tuple(out)
+
+
+def _check_dissipation(source, settings, numerics, bodies, boundaries) -> None:
+    """[output] dissipation: what its measurement (kernels/ledger.py, the SPH integrate's walls) covers."""
+    with _at(source, "[output]"):
+        why = ("SPH bodies only (the mesh nodes' share is not measured yet)"
+               if any(b.method != "sph" for b in bodies.values()) else
+               f"geometry plane_strain or axisymmetric (it is {NOT_3D})" if settings.geometry == "3d" else
+               '[numerics] sph_inertia = "carried"' if numerics.sph_inertia != "carried" else
+               "frictionless walls (a wall's friction heat is already internal energy)"
+               if any(b.type == "rigid_wall" and b.friction > 0 for b in boundaries) else None)
+        if why:
+            raise _Bad(f"false, or {why}", True, path=("dissipation",))
 
 
 def _yield_key(s: Strength) -> tuple[str | None, float]:
@@ -1781,7 +1810,7 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
         given = {frozenset(c.bodies) for c in contacts}  # their normal is checked below
         for a in range(len(names)):
             for b in range(a + 1, len(names)):
-                if frozenset((names[a], names[b])) not in given:
+                if frozenset((names[a], names[b])) not in given and physics.contact != "listed":
                     with _at(source, "[physics]"):
                         raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
                                    f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
@@ -2029,6 +2058,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
     if dim == 3:
         _check_3d(source, physics, numerics, materials, used, bodies, boundaries, contacts, initial, conduction)
 
+    if output.dissipation:
+        _check_dissipation(source, settings, numerics, bodies, boundaries)
     streams = _streams(raw, source, settings, physics, output, materials, bodies, boundaries)
     return Scene(source=source, scene=settings, physics=physics, output=output, numerics=numerics,
                  materials=tuple(materials.values()), bodies=tuple(bodies.values()), boundaries=tuple(boundaries),
