@@ -28,6 +28,7 @@ energy each particle brings in is counted when it comes in.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from pathlib import Path
@@ -39,6 +40,11 @@ from .scene import Body, Contact, SceneError, Shape
 
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
 PAIR_STEPS = 25  # the contact pairs are checked every this many steps (buildup.run_buildup: near_pairs)
+# 3D (no bond: the kinematic contact is 2D only): a particle "stays" (summary "bonded") when it is deposited and
+# its centre of mass moves away from the substrate's (along +y) at no more than this fraction of its impact speed
+# (a labelled choice: a particle at rest on the deposit rings on the springs with a centre-of-mass velocity well
+# below it; each particle's "rebound_velocity" is in the summary to set another threshold)
+REBOUND_FRACTION = 0.02
 SPEED_MARGIN = 2.0  # near_pairs: a point may move at up to twice the speed it or a point that hits it has at a
 # check (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
 # at a check without being in contact ("missed": 0 in every run measured)
@@ -59,8 +65,9 @@ def _draw(dist, rng) -> float:
 
 
 def draws(st) -> list[dict]:
-    """Per particle k (arrival order): its diameter (m), speed (m/s), lateral position x (m) and arrival time
-    (s), from numpy's default_rng([seed, k]) (in that order): the first k are those of any longer stream."""
+    """Per particle k (arrival order): its diameter (m), speed (m/s), lateral position x (m), in 3D (a z_range)
+    then z (m), and arrival time (s), from numpy's default_rng([seed, k]) (in that order): the first k are those
+    of any longer stream, and a 3D stream's diameters, speeds and x are the 2D stream's of the same seed."""
     out = []
     for k in range(st.count):
         rng = np.random.default_rng([st.seed, k])
@@ -68,16 +75,21 @@ def draws(st) -> list[dict]:
         v = _draw(st.speed, rng)
         x = float(rng.uniform(*st.x_range))
         out.append({"diameter": d, "speed": v, "x": x, "time": st.arrival(k)})
+        if st.z_range is not None:
+            out[-1]["z"] = float(rng.uniform(*st.z_range))
     return out
 
 
 # -------------------------------------------------------------------------------------------- the scenes
 
 def particle_body(st, k: int, d: dict, y: float) -> Body:
-    """Stream particle k as a [[body]]: a disk of its diameter centred at (x, y), moving at -speed along y."""
-    return Body(name=f"{st.name}{k}", material=st.material, method=st.method,
-                shape=Shape(type="disk", center=(d["x"], y), radius=0.5 * d["diameter"]), spacing=st.spacing,
-                velocity=(0.0, -d["speed"]), temperature=st.temperature)
+    """Stream particle k as a [[body]]: a disk of its diameter centred at (x, y), moving at -speed along y; in
+    3D (the draw has a z) a sphere centred at (x, y, z)."""
+    r = 0.5 * d["diameter"]
+    shape, v = ((Shape(type="sphere", center=(d["x"], y, d["z"]), radius=r), (0.0, -d["speed"], 0.0)) if "z" in d
+                else (Shape(type="disk", center=(d["x"], y), radius=r), (0.0, -d["speed"])))
+    return Body(name=f"{st.name}{k}", material=st.material, method=st.method, shape=shape, spacing=st.spacing,
+                velocity=v, temperature=st.temperature)
 
 
 def stage_scene(scene, placed: list, pairs: set | None = None):
@@ -106,21 +118,25 @@ def stage_scene(scene, placed: list, pairs: set | None = None):
 
 def contact_reach(scene) -> float:
     """How near two bodies' extents must come for their contact to act (m): twice the largest radius of the
-    contact search (contact.search_radii: the slaves', the gathers' and the heat pairs' radii)."""
+    contact search (contact.search_radii: the slaves', the gathers' and the heat pairs' radii); in 3D twice the
+    largest sum of two particles' radii (the penalty springs act between overlapping spheres of half a spacing:
+    kernels/contact3d.py)."""
     from .contact import scene_search_radii
 
+    if scene.scene.geometry == "3d":
+        return 2.0 * max(b.spacing for b in scene.bodies)  # twice the largest sum of two half spacings
     return 2.0 * max(scene_search_radii(scene)[:3])
 
 
 def _gap(lo, hi):
-    """Distances between the boxes [lo_a, hi_a] and [lo_b, hi_b] of every pair (boxes (n, 2): (n, n))."""
+    """Distances between the boxes [lo_a, hi_a] and [lo_b, hi_b] of every pair (boxes (n, dim): (n, n))."""
     d = np.maximum(lo[None, :, :] - hi[:, None, :], lo[:, None, :] - hi[None, :, :])
     return np.sqrt((np.maximum(d, 0.0) ** 2).sum(axis=2))
 
 
 def _points(solver):
-    """(centres (n, 2), half sizes (n,), velocities (n, 2), body (n,)) of the contact points: SPH particles and
-    mesh nodes (a node's half size 0)."""
+    """(centres (n, dim), half sizes (n,), velocities (n, dim), body (n,)) of the contact points: SPH particles
+    and mesh nodes (a node's half size 0)."""
     xs, hs, vs, bs = [], [], [], []
     if solver.p is not None:
         xs.append(solver.p.x.numpy())
@@ -137,7 +153,7 @@ def _points(solver):
 
 def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tuple[list, set]:
     """(names, pairs): the bodies and the pairs of them that can meet within dt (frozensets of names); extra =
-    {name: (centre, radius, velocity)}: a particle about to be inserted, a disk at one velocity.
+    {name: (centre, radius, velocity)}: a particle about to be inserted, a disk (sphere) at one velocity.
 
     Each point (particle, node) can reach the box of its path x .. x + v dt grown by its half size and
     (SPEED_MARGIN - 1) |v| dt; a body's region is the box of its points' (a body at rest: its extent; a
@@ -155,7 +171,7 @@ def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tu
     g = (h + (SPEED_MARGIN - 1.0) * speed * dt)[:, None]
     p_lo, p_hi = np.minimum(x, x + v * dt) - g, np.maximum(x, x + v * dt) + g  # each point's reach
     nb = len(names)
-    lo, hi = np.full((nb, 2), np.inf), np.full((nb, 2), -np.inf)
+    lo, hi = np.full((nb, x.shape[1]), np.inf), np.full((nb, x.shape[1]), -np.inf)
     np.minimum.at(lo, b, p_lo)
     np.maximum.at(hi, b, p_hi)
     first = _gap(lo, hi) <= reach
@@ -174,14 +190,14 @@ def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tu
 
 
 def _elements(solver):
-    """(centres (n, 2), half sizes (n,), body (n,)) of every element: SPH particles and mesh cells (centroid,
-    half the square root of the area)."""
+    """(centres (n, dim), half sizes (n,), body (n,)) of every element: SPH particles and mesh cells (centroid,
+    half the square root of the area; 2D only)."""
     xs, hs, bs = [], [], []
     if solver.p is not None:
         xs.append(solver.p.x.numpy())
         hs.append(solver.p.half_spacing.numpy().astype(np.float64))
         bs.append(solver.p.body.numpy())
-    if solver.mesh is not None:
+    if solver.mesh is not None:  # 2D only (scene.py refuses mesh bodies in 3D)
         m = solver.mesh
         start, nodes = m.connectivity
         x = m.x.numpy()
@@ -196,12 +212,14 @@ def _elements(solver):
 
 def insertion_height(solver, st, d: dict) -> float:
     """The stated rule: the centre y of a new particle is the highest point (element centre + half size) of
-    any element within its lateral footprint |x - x_k| <= radius + spacing + its half size, plus the gap
-    (default two spacings) and its radius (the highest point of all elements where none is under it)."""
+    any element within its lateral footprint |x - x_k| <= radius + spacing + its half size (in 3D the lateral
+    distance sqrt((x - x_k)^2 + (z - z_k)^2): a circular footprint), plus the gap (default two spacings) and its
+    radius (the highest point of all elements where none is under it)."""
     x, h, _ = _elements(solver)
     r = 0.5 * d["diameter"]
     top = x[:, 1] + h
-    under = np.abs(x[:, 0] - d["x"]) <= r + st.spacing + h
+    lateral = np.hypot(x[:, 0] - d["x"], x[:, 2] - d["z"]) if "z" in d else np.abs(x[:, 0] - d["x"])
+    under = lateral <= r + st.spacing + h
     y_top = float(top[under].max() if under.any() else top.max())
     gap = 2.0 * st.spacing if st.gap is None else st.gap
     return y_top + gap + r
@@ -250,56 +268,81 @@ def grow(old, scene, prime: bool = True):
 
 # -------------------------------------------------------------------------------------------- the metrics
 
-def _stamp(grid, x0, y0, c, pts, radius):
-    """Marks the cells (rows along y from y0, columns along x from x0, side c) whose centres lie within radius
-    of a point (vectorised over the points, a window of cells around each)."""
-    nrow, ncol = grid.shape
-    w = int(math.ceil(float(radius.max(initial=0.0)) / c)) + 1
-    ci = np.floor((pts[:, 0] - x0) / c).astype(np.int64)
-    cj = np.floor((pts[:, 1] - y0) / c).astype(np.int64)
-    for di in range(-w, w + 1):
-        for dj in range(-w, w + 1):
-            i, j = ci + di, cj + dj
-            ok = (i >= 0) & (i < ncol) & (j >= 0) & (j < nrow)
-            dx = x0 + (i + 0.5) * c - pts[:, 0]
-            dy = y0 + (j + 0.5) * c - pts[:, 1]
-            ok &= dx * dx + dy * dy <= radius * radius
-            grid[j[ok], i[ok]] = True
+# A voxel (3D) is covered when its centre lies within COVER_3D half sizes of an element's centre: between the
+# farthest a voxel centre of a cubic lattice on the grid is from its particle (sqrt(3) / 4 spacings at voxels of
+# half a spacing) and the nearest a voxel centre of a void of whole lattice sites is to the particles around it
+# (sqrt(11) / 4 = 0.83 spacings), so that a lattice on the grid reads dense and such a void exactly; a cubic
+# lattice off the grid then reads 0.2 % porous (Monte Carlo over its offsets: the corners of its cells, 0.87
+# spacings from every particle, stay uncovered). The 2D rule's half diagonal, sqrt(3) half sizes in 3D (0.87
+# spacings, the covering radius), would cover a void's outer voxel layer: a void of 4 x 4 x 3 sites would read
+# as 144 of its 384 voxels. In 2D the half diagonal sqrt(2) lies inside the 2D bounds (0.35, 0.79 spacings).
+COVER_3D = 1.6
 
 
-def deposit_metrics(pts, half, deposit, substrate, y0: float, x_range, cell: float) -> dict:
+def _stamp(grid, origin, c, pts, radius):
+    """Marks the cells of grid (axes y, x and in 3D z; origin and side c per axis; pts' columns in that order)
+    whose centres lie within radius of a point (vectorised over the points, a window of cells around each)."""
+    w = [int(math.ceil(float(radius.max(initial=0.0)) / ca)) + 1 for ca in c]
+    base = [np.floor((pts[:, a] - origin[a]) / c[a]).astype(np.int64) for a in range(grid.ndim)]
+    for offs in itertools.product(*[range(-wa, wa + 1) for wa in w]):
+        idx = [b + o for b, o in zip(base, offs)]
+        ok = np.ones(len(pts), dtype=bool)
+        r2 = 0.0
+        for a, i in enumerate(idx):
+            ok &= (i >= 0) & (i < grid.shape[a])
+            d = origin[a] + (i + 0.5) * c[a] - pts[:, a]
+            r2 = r2 + d * d
+        ok &= r2 <= radius * radius
+        grid[tuple(i[ok] for i in idx)] = True
+
+
+def _highest(lat, h, val, origin, c, shape):
+    """Per column (the lateral grid: origin, side c and count per axis), the largest val of the elements whose
+    extent covers its centre (|lateral - centre| <= h along each lateral axis); -inf where none does."""
+    out = np.full(shape, -np.inf)
+    w = [int(math.ceil(float(h.max(initial=0.0)) / ca)) + 1 for ca in c]
+    base = [np.floor((lat[:, a] - origin[a]) / c[a]).astype(np.int64) for a in range(len(shape))]
+    for offs in itertools.product(*[range(-wa, wa + 1) for wa in w]):
+        idx = [b + o for b, o in zip(base, offs)]
+        ok = np.ones(len(lat), dtype=bool)
+        for a, i in enumerate(idx):
+            ok &= (i >= 0) & (i < shape[a])
+            ok &= np.abs(lat[:, a] - (origin[a] + (i + 0.5) * c[a])) <= h
+        np.maximum.at(out, tuple(i[ok] for i in idx), val[ok])
+    return out
+
+
+def deposit_metrics(pts, half, deposit, substrate, y0: float, x_range, cell: float, z_range=None) -> dict:
     """Thickness and porosity of a deposit on a grid of square cells (side ``cell``, adjusted so that a whole
     number of columns spans x_range), rows from y0 (the substrate's initial top) down to its lowest point now
-    and up to the deposit's top.
+    and up to the deposit's top. 3D (z_range given, pts (n, 3)): voxels of side ``cell`` along x and y adjusted
+    to x_range and along z adjusted to z_range, columns over x_range x z_range.
 
     pts, half: centres and half sizes of every element (particles, mesh cells); deposit, substrate: which of
     them belong to the deposit and to the substrate (other elements, e.g. rebounding particles, cover cells but
-    bound nothing). In each column (by its centre x_c, elements whose extent |x - x_c| <= half covers it): the
-    substrate surface is the highest point (centre + half size) of a substrate element, y0 where none covers
-    it; the deposit's top the highest point of a deposit element; its thickness top - surface (0 where no
-    deposit is). A cell is covered when its centre lies within half a diagonal (sqrt(2) x half size) of an
-    element's centre (a lattice then reads dense, one missing particle as a pore of its area); the envelope
-    is the cells of each column between its surface and its top; porosity = uncovered envelope cells /
-    envelope cells."""
-    x0, x1 = x_range
-    ncol = max(1, int(round((x1 - x0) / cell)))
-    c = (x1 - x0) / ncol
-    xc = x0 + (np.arange(ncol) + 0.5) * c
+    bound nothing). In each column (by its centre x_c (, z_c), elements whose extent |x - x_c| <= half
+    (and |z - z_c| <= half) covers it): the substrate surface is the highest point (centre + half size) of a
+    substrate element, y0 where none covers it; the deposit's top the highest point of a deposit element; its
+    thickness top - surface (0 where no deposit is). A cell is covered when its centre lies within half a
+    diagonal (sqrt(2) x half size) of an element's centre (a lattice then reads dense, one missing particle as
+    a pore of its area); a voxel within COVER_3D half sizes (above); the envelope is the cells of each column
+    between its surface and its top; porosity = uncovered envelope cells / envelope cells."""
+    ranges = [x_range] + ([z_range] if z_range is not None else [])
+    lat_axes = [0, 2][:len(ranges)]
+    ncols = [max(1, int(round((r1 - r0) / cell))) for r0, r1 in ranges]
+    cs = [(r1 - r0) / n for (r0, r1), n in zip(ranges, ncols)]
+    origin = [r[0] for r in ranges]
+    c = cs[0]  # the rows' side along y
 
     def highest(mask):
-        p, h = pts[mask], half[mask]
-        out = np.full(ncol, -np.inf)
-        for i in range(ncol):
-            over = np.abs(p[:, 0] - xc[i]) <= h
-            if over.any():
-                out[i] = float((p[over, 1] + h[over]).max())
-        return out
+        return _highest(pts[mask][:, lat_axes], half[mask], pts[mask][:, 1] + half[mask], origin, cs, tuple(ncols))
 
     top, surf = highest(deposit), highest(substrate)
     surf = np.where(np.isfinite(surf), surf, y0)
     has = np.isfinite(top) & (top > surf)
     thick = np.where(has, top - surf, 0.0)
-    out = {"grid": {"cell": c, "columns": ncol, "x_range": list(x_range), "y0": y0},
+    out = {"grid": {"cell": c, "columns": ncols[0], "x_range": list(x_range), "y0": y0,
+                    **({"cell_z": cs[1], "columns_z": ncols[1], "z_range": list(z_range)} if z_range else {})},
            "thickness_mean": float(thick.mean()), "thickness_max": float(thick.max()),
            "coated_fraction": float(has.mean()), "thickness": thick.tolist()}
     if not has.any():
@@ -308,10 +351,12 @@ def deposit_metrics(pts, half, deposit, substrate, y0: float, x_range, cell: flo
     y_lo = y0 - math.ceil((y0 - y_lo) / c) * c  # rows on the grid through y0
     nrow = int(math.ceil((float(top[has].max()) - y_lo) / c))
     out["grid"].update(y_min=y_lo, rows=nrow)
-    covered = np.zeros((nrow, ncol), dtype=bool)
-    _stamp(covered, x0, y_lo, c, pts, math.sqrt(2.0) * half)
-    yc = y_lo + (np.arange(nrow) + 0.5) * c
-    env = (yc[:, None] > surf[None, :]) & (yc[:, None] < top[None, :]) & has[None, :]
+    covered = np.zeros((nrow, *ncols), dtype=bool)
+    radius = (COVER_3D if z_range is not None else math.sqrt(2.0)) * half
+    near = pts[:, 1] + radius >= y_lo  # the elements that can cover a row (most of a 3D substrate cannot)
+    _stamp(covered, [y_lo] + origin, [c] + cs, pts[near][:, [1] + lat_axes], radius[near])
+    yc = (y_lo + (np.arange(nrow) + 0.5) * c).reshape(-1, *[1] * len(ncols))
+    env = (yc > surf[None]) & (yc < top[None]) & has[None]
     pores = int((env & ~covered).sum())
     return {**out, "porosity": pores / int(env.sum()), "envelope_cells": int(env.sum()), "pore_cells": pores}
 
@@ -335,8 +380,12 @@ def deposited(pts, half, body, substrate: set, particles: list, touch: float = 1
         eb = eb[np.all((pts[eb] >= lo) & (pts[eb] <= hi), axis=1)]
         if not len(ea) or not len(eb):
             return False
-        d = np.linalg.norm(pts[ea][:, None] - pts[eb][None], axis=2)
-        return bool((d < touch * (half[ea][:, None] + half[eb][None])).any())
+        for k in range(0, len(ea), 512):  # in chunks: a 3D particle's box holds thousands of substrate elements
+            e = ea[k:k + 512]
+            d = np.linalg.norm(pts[e][:, None] - pts[eb][None], axis=2)
+            if (d < touch * (half[e][:, None] + half[eb][None])).any():
+                return True
+        return False
 
     found, front = set(), set(substrate)
     while front:
@@ -360,21 +409,33 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
         cb = solver.contact.body.numpy()
         bonded = {int(k) for k in np.unique(cb[b > 0])}
     tot = solver.body_totals()
+    in_3d = st.z_range is not None
+    v_sub = float(tot[base, ks.TOT_PY].sum() / tot[base, ks.TOT_MASS].sum())
+    rebound = {i: float(tot[i, ks.TOT_PY] / tot[i, ks.TOT_MASS]) - v_sub for i in pidx}  # away from the substrate
+    if in_3d:  # no bond in 3D: deposited and not rebounding (REBOUND_FRACTION)
+        speed = {names.index(b.name): d["speed"] for b, d in zip(placed, arrivals)}
+        bonded = {i for i in dep if rebound[i] <= REBOUND_FRACTION * speed[i]}
     y0 = float(tot0[base, ks.TOT_YMAX].max())  # the substrate's top at t = 0
     cell = st.deposit_cell or 0.5 * st.spacing
-    metrics = deposit_metrics(pts, half, np.isin(body, sorted(dep)), np.isin(body, base), y0, st.x_range, cell)
+    metrics = deposit_metrics(pts, half, np.isin(body, sorted(dep)), np.isin(body, base), y0, st.x_range, cell,
+                              st.z_range)
     has_t = solver.has_temperature()
     parts = []
     for k, (b, d) in enumerate(zip(placed, arrivals)):
         i = names.index(b.name)
         parts.append({"name": b.name, "time": d["time"], "diameter": d["diameter"], "speed": d["speed"],
-                      "x": d["x"], "y": b.shape.center[1], "bonded": i in bonded, "deposited": i in dep,
+                      "x": d["x"], "y": b.shape.center[1], **({"z": d["z"]} if in_3d else {}),
+                      "bonded": i in bonded, "deposited": i in dep, "rebound_velocity": rebound[i],
                       "energy": float(tot0[i, ks.TOT_KE] + tot0[i, ks.TOT_IE]),
                       "peak_temperature": float(tot[i, ks.TOT_PEAK_T]) if has_t else st.temperature,
                       "max_plastic_strain": float(tot[i, ks.TOT_EPSMAX])})
     n = len(placed)
     return {"count": st.count, "inserted": n, "seed": st.seed,
             "bonded_fraction": len(bonded & set(pidx)) / n if n else 0.0,
+            "bonded_rule": (f"3D, no bond (the kinematic contact is not built in 3D): a particle counts as bonded "
+                            f"when it is deposited and its centre of mass moves away from the substrate's at most "
+                            f"{REBOUND_FRACTION} x its impact speed ('rebound_velocity', m/s)") if in_3d else
+                           "some contact point of the particle tied (the bonding contact) at the end",
             "deposited_fraction": len(dep) / n if n else 0.0,
             "inserted_energy": e_in,
             "energy_accounting": "energy_error's initial energy is each body's kinetic + internal energy at its "

@@ -859,6 +859,9 @@ _STREAM = {
                 0.0, doc="the angle of incidence from the substrate's normal (-y); 0 only for now"),
     "x_range": _F(_vec2("[x_min, x_max] with x_min < x_max (m)", lambda a, b: a < b, dim=2),  # a range, not a vector
                   doc="the particles' centres land uniformly over this lateral range (the coated width)"),
+    "z_range": _F(_vec2("[z_min, z_max] with z_min < z_max (m)", lambda a, b: a < b, dim=2), None,
+                  doc='geometry = "3d" only (required there): the second lateral range, along z, over which the '
+                      "centres land uniformly (the coated area is x_range x z_range)", shown="none (2D)"),
     "seed": _F(_whole("a whole number in [0, 2^63 - 1]", 0, 2 ** 63 - 1), 0,
                doc="the draws of particle k come from numpy's default_rng([seed, k]): reproducible, and the first "
                    "k particles are those of any longer stream"),
@@ -873,9 +876,10 @@ _STREAM = {
     "friction": _F(_nonneg(), 0.0, doc="the Coulomb coefficient of those pairs' kinematic contact"),
     "normal": _F(_enum("kinematic", "penalty"), "kinematic",
                  doc='those pairs\' contact ([[contact]] normal): "kinematic" (inelastic, bonds possible) or '
-                     '"penalty" (conservative springs between the particles\' disks; no bond, no friction)'),
-    "deposit_cell": _F(_pos("m"), None, doc="the side of the square cells of the porosity count (summary.json "
-                                            "stream.deposit)", shown="half the spacing"),
+                     '"penalty" (conservative springs between the particles\' disks, spheres in 3D; no bond, no '
+                     'friction; the only one with geometry = "3d")'),
+    "deposit_cell": _F(_pos("m"), None, doc="the side of the square cells (cubic voxels in 3D) of the porosity count "
+                                            "(summary.json stream.deposit)", shown="half the spacing"),
 }
 
 
@@ -1029,8 +1033,8 @@ _SECTION_DOCS = {
                '"off"; pairs without an entry take these defaults).',
     "initial": "Regions of a body that start at another temperature (needs a temperature field: [physics] "
                "thermal = true or a temperature-dependent strength).",
-    "stream": "A stream of particles inserted one after another onto the bodies (a coating; plane strain, at most "
-              "one stream; docs/coating.md). Each particle becomes an SPH body when it is due.",
+    "stream": "A stream of particles inserted one after another onto the bodies (a coating; plane strain or 3d, at "
+              "most one stream; docs/coating.md). Each particle becomes an SPH body when it is due.",
 }
 _TOP_KEYS = (*_TABLES, *_ARRAYS)
 
@@ -1319,6 +1323,7 @@ class Stream:
     speed: Distribution                # m/s
     x_range: tuple[float, float]       # m
     interval: float                    # s
+    z_range: tuple[float, float] | None = None  # m; geometry = "3d" only
     name: str = _d(_STREAM, "name")
     method: str = _d(_STREAM, "method")
     angle: float = _d(_STREAM, "angle")
@@ -1619,10 +1624,26 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
             st = Stream(**_fields(entry, _STREAM))
             if st.material not in materials:
                 raise _Bad("the name of a [[material]]: " + ", ".join(materials), st.material, path=("material",))
-            if settings.geometry == "3d":
-                raise _Bad(f"no [[stream]] (a coating's build-up is {NOT_3D})", kind="text", path=("count",))
-            if settings.geometry != "plane_strain":
-                raise _Bad("a stream in plane_strain geometry (a particle off the axis would be a ring)",
+            in_3d = settings.geometry == "3d"
+            if in_3d and st.z_range is None:
+                raise _Bad('a z_range with geometry = "3d" (the second lateral range of the centres, m)',
+                           kind="missing", path=("z_range",))
+            if not in_3d and st.z_range is not None:
+                raise _Bad('no z_range outside geometry = "3d" (a plane-strain particle is a cylinder along z)',
+                           list(st.z_range), path=("z_range",))
+            if in_3d and st.normal != "penalty":
+                raise _Bad(f'"penalty" with geometry = "3d" (the kinematic contact, the default, and so its bond '
+                           f"are {NOT_3D}: in 3D the particles meet through the conservative pair springs)",
+                           st.normal, path=("normal",))
+            if in_3d and (st.bond is not None or st.friction > 0):
+                raise _Bad(f"no {'bond' if st.bond is not None else 'friction'} with geometry = \"3d\" (the bonding "
+                           f"contact and friction need the kinematic contact, {NOT_3D})", kind="text",
+                           path=("bond" if st.bond is not None else "friction",))
+            if in_3d:
+                _check_3d_material(source, st.material, materials[st.material],
+                                   heat_conducts(physics.thermal, [materials[st.material]]))
+            if settings.geometry not in ("plane_strain", "3d"):
+                raise _Bad('a stream in plane_strain or "3d" geometry (a particle off the axis would be a ring)',
                            kind="text", path=("count",))
             if physics.contact == "off":
                 raise _Bad('[physics] contact on: the particles land through contact', kind="text", path=("count",))
@@ -1636,7 +1657,9 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
                 raise _Bad("[output] checkpoint_every = 0 with a stream (a restart of a stream is not implemented: "
                            "its bodies change at each insertion)", kind="text", path=("count",))
             if any(b.type == "symmetry" for b in boundaries):
-                raise _Bad("no symmetry line with a stream (it allows no contact between bodies)", kind="text",
+                raise _Bad("no symmetry plane with a stream (the particles' random lateral draws are not "
+                           "mirror-symmetric: a half model would be the half of no full run)" if in_3d else
+                           "no symmetry line with a stream (it allows no contact between bodies)", kind="text",
                            path=("count",))
             for key in ("diameter", "speed"):
                 d = getattr(st, key)
@@ -1801,6 +1824,16 @@ def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> N
                        "points to", kind="text", path=("normal",))
 
 
+def _check_3d_material(source: str, name: str, m, conduction: bool) -> None:
+    """A material of a 3D scene (a body's or a [[stream]]'s)."""
+    with _at(source, f'[[material]] "{name}"'):
+        if m.mixture is not None:
+            raise _Bad(f"a pure material (mixtures are {NOT_3D})", kind="text", path=("mixture",))
+        if conduction and conductivity_scalar(m.thermal) > 0:
+            raise _Bad(f'0, or [physics] thermal = false (heat conduction is {NOT_3D}; plastic and viscous heating '
+                       "without conduction is available)", kind="text", path=("thermal", "conductivity"))
+
+
 def _check_3d(source: str, physics, numerics, materials, used, bodies, boundaries, contacts, initial,
               conduction: bool) -> None:
     """What geometry = "3d" does not do yet is refused here (docs/methods.md: 3D)."""
@@ -1821,13 +1854,7 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                 raise _Bad(f"{off!r} (the {key.replace('_', ' ')} is {NOT_3D})", getattr(numerics, key),
                            path=(key,))
     for name in used:
-        m = materials[name]
-        with _at(source, f'[[material]] "{name}"'):
-            if m.mixture is not None:
-                raise _Bad(f"a pure material (mixtures are {NOT_3D})", kind="text", path=("mixture",))
-            if conduction and conductivity_scalar(m.thermal) > 0:
-                raise _Bad(f'0, or [physics] thermal = false (heat conduction is {NOT_3D}; plastic and viscous heating '
-                           "without conduction is available)", kind="text", path=("thermal", "conductivity"))
+        _check_3d_material(source, name, materials[name], conduction)
     for i, b in enumerate(boundaries):
         with _at(source, _label("boundary", {"name": b.name}, i)):
             if b.type == "fixed":
