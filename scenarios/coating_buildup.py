@@ -56,6 +56,8 @@ def numbers(summary: dict) -> dict:
 
 
 def figure(summary: dict, end: dict, path: Path) -> Path:
+    if summary.get("geometry") == "3d":
+        return figure_3d(summary, end, path)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -108,6 +110,61 @@ def figure(summary: dict, end: dict, path: Path) -> Path:
     return path
 
 
+def figure_3d(summary: dict, end: dict, path: Path) -> Path:
+    """A 3D deposit: the slice |z - z_mid| <= one spacing through the coated area's middle (each element at its
+    place, the particles coloured by the highest temperature they reached, particles that did not stay outlined,
+    the substrate grey), and the thickness map of the porosity count's columns over x_range x z_range."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import EllipseCollection
+
+    st = summary["stream"]
+    dep = st["deposit"]
+    g = dep["grid"]
+    names = end["names"]
+    stream = {p["name"]: p for p in st["particles"]}
+    x, h = end["x"] * 1e6, end["half"] * 1e6
+    (x0, x1), (z0, z1) = g["x_range"], g["z_range"]
+    zm = 0.5 * (z0 + z1) * 1e6
+    cut = np.abs(x[:, 2] - zm) <= 2.0 * h
+    is_p = np.array([names[b] in stream for b in end["body"]])
+    temp = np.full(len(is_p), np.nan)
+    temp[:end["n_particles"]] = end["peak"]
+    unb = np.array([names[b] in stream and not stream[names[b]]["bonded"] for b in end["body"]])
+    fig, ax = plt.subplots(2, 1, figsize=(10, 10), gridspec_kw={"height_ratios": [1, 1.3]})
+    sub = cut & ~is_p
+    ax[0].add_collection(EllipseCollection(2 * h[sub], 2 * h[sub], 0, units="xy", offsets=x[sub][:, :2],
+                                           transOffset=ax[0].transData, facecolors="0.75", edgecolors="none"))
+    sel = cut & is_p
+    col = EllipseCollection(2 * h[sel], 2 * h[sel], 0, units="xy", offsets=x[sel][:, :2], transOffset=ax[0].transData,
+                            cmap="inferno", edgecolors=np.where(unb[sel, None], [[0, 0.6, 1, 1]], [[0, 0, 0, 0]]),
+                            linewidths=0.6)
+    col.set_array(temp[sel])
+    ax[0].add_collection(col)
+    fig.colorbar(col, ax=ax[0], label="highest temperature reached (K)")
+    y_lo = g.get("y_min", g["y0"]) * 1e6
+    y_hi = float(np.max(x[is_p, 1] + h[is_p], initial=y_lo))
+    ax[0].set(xlim=(x0 * 1e6 - 5, x1 * 1e6 + 5), ylim=(y_lo - 5, y_hi + 3), aspect="equal", xlabel="x (um)",
+              ylabel="y (um)",
+              title=(f"{summary['scene']}: {st['inserted']} particles, t = {summary['end_time'] * 1e9:.0f} ns: porosity "
+                     f"{dep['porosity']:.3f}, stayed {st['bonded_fraction']:.2f}, energy error "
+                     f"{summary['energy_error']:+.4f}\nslice |z - {zm:.0f} um| <= a spacing (substrate grey; blue "
+                     "outline: particle that did not stay)"))
+    im = ax[1].imshow(np.asarray(dep["thickness"]).T * 1e6, origin="lower", extent=(x0 * 1e6, x1 * 1e6, z0 * 1e6,
+                                                                                     z1 * 1e6), cmap="viridis")
+    fig.colorbar(im, ax=ax[1], label="thickness (um)")
+    ax[1].set(xlabel="x (um)", ylabel="z (um)", title=f"thickness: mean {dep['thickness_mean'] * 1e6:.1f} um, max "
+              f"{dep['thickness_max'] * 1e6:.1f} um, coated {dep['coated_fraction']:.2f}")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def energy_figure(summary: dict, history: Path, path: Path) -> Path:
     """The energy balance over time (history.csv rows, J per m of depth): what the particles brought in so far
     (each particle's kinetic + internal energy at its insertion, summary.json stream.particles' "energy"), the
@@ -132,12 +189,13 @@ def energy_figure(summary: dict, history: Path, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(9, 5))
     ax.plot(t * 1e9, brought, "k", lw=2, label="brought in (kinetic + internal at insertion)")
     ax.stackplot(t * 1e9, col["kinetic"], col["internal"] - col["plastic_work"], col["plastic_work"], dc, dw,
-                 labels=["kinetic", "internal (elastic, viscous heat)", "plastic work", "dissipated: contact passes",
+                 labels=["kinetic", "internal (elastic, viscous heat; 3D: the springs)", "plastic work",
+                         "dissipated: contact passes",
                          "dissipated: walls"], colors=["#4c72b0", "#8fb2d9", "#dd8452", "#c44e52", "#937860"],
                  alpha=0.85)
     rest = brought - (col["total"] + dc + dw)
     ax.plot(t * 1e9, rest, "m--", lw=1.2, label="unaccounted (brought in - the rest)")
-    ax.set(xlabel="t (ns)", ylabel="energy (J per m of depth)",
+    ax.set(xlabel="t (ns)", ylabel="energy (J)" if summary.get("geometry") == "3d" else "energy (J per m of depth)",
            title=f"{summary['scene']}: energy_error {summary['energy_error']:+.4f} (the ledger's losses counted)")
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()

@@ -20,6 +20,10 @@ bonding contact needs (docs/methods.md: bonding contact), and the later particle
 one's surface as a particle meets the substrate. Particles of one SPH body would fuse through their
 neighbour sums, so each is its own body (no sums across bodies).
 
+3D ([scene] geometry = "3d"): each particle a sphere at (x, y, z), x and z drawn over x_range and z_range, in
+penalty contact (the conservative springs of kernels/contact3d.py: no bond, no friction); the deposit's
+porosity is a voxel count (COVER_3D) and "bonded" means deposited and not moving away (REBOUND_FRACTION).
+
 Energy and momentum: summary.json's balances take, for each body, its totals at its insertion as its
 initial state (the rows of tot0), so energy_error is (E(t) - sum_k E_k(t_k)) / sum_k E_k(t_k): the kinetic
 energy each particle brings in is counted when it comes in.

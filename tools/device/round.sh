@@ -17,6 +17,9 @@
 #   contact3d  tests/test_contact3d.py on cuda:0 (slow included: the oblique half model against the full one),
 #            then scenarios/oblique_cu.toml (40 across, 40 ns, half model) timed at each of ANGLES (degrees from
 #            the normal, default "30 45"; issue 19: under 10 minutes each on one H100; frames off)
+#   coating3d  scenarios/coating_buildup_3d.toml (50 copper particles in 3D, 3.6e5 SPH particles; COUNT: fewer, the
+#            end time 40 ns after the last arrival) on cuda:0, frames off: the deposit numbers (JSON), summary.json,
+#            history.csv and the figures deposit.png / energy.png (docs/coating.md: 3D; GPU, not run yet)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -128,6 +131,14 @@ print(f"angle {sys.argv[2]}: counts {d.get('counts')} steps {d.get('steps')} wal
       f"y {p.get('y_min')}..{p.get('y_max')} z ..{p.get('z_max')} momentum {p.get('momentum')} mass {p.get('mass')}")
 PY
     done
+    ;;
+  coating3d)  # GPU, not run yet: the 3D coating; history.csv is written as it goes (what a cut-off run reached)
+    n=${COUNT:-50}; end=$(python3 -c "print(repr(($n - 1) * 10e-9 + 40e-9))")
+    T "$budget" python3 "$REPO/scenarios/coating_buildup.py" --scene "$REPO/scenarios/coating_buildup_3d.toml" \
+      --device $dev --out "$out/coating3d" --set output.every=0 --set stream.0.count=$n --set scene.end_time=$end \
+      > "$out/coating3d.txt" 2> "$out/coating3d.log"
+    cat "$out/coating3d.txt"; grep -v "^Module" "$out/coating3d.log" | tail -3 | cut -c1-400
+    tail -1 "$out/coating3d/history.csv" | cut -c1-200
     ;;
   *) echo "unknown stage $stage"; exit 2 ;;
 esac
