@@ -260,10 +260,11 @@ def test_refusals_name_the_key():
                    'region = { type = "disk", center = [0.0, 0.0, 0.0], radius = 1.0 }\n')
     with pytest.raises(SceneError, match='key "normal"'):  # wholly behind a symmetry plane
         box3(extra='\n[[boundary]]\ntype = "symmetry"\npoint = [0.0, 0.0, 0.0]\nnormal = [-1.0, 0.0, 0.0]\n')
-    with pytest.raises(SceneError, match=r'\[\[stream\]\] #0: .*not available with geometry = "3d" yet'):
+    # a 3D stream's kinematic contact (the default normal) and bond (tests/test_buildup3d.py: the other refusals)
+    with pytest.raises(SceneError, match=r'\[\[stream\]\] #0: key "normal".*not available with geometry = "3d" yet'):
         box3(contact="auto", extra='\n[[stream]]\ncount = 2\nmaterial = "steel"\nspacing = 0.25e-3\n'
                                    'diameter = { type = "fixed", value = 2e-3 }\nspeed = { type = "fixed", value = 100.0 }\n'
-                                   'x_range = [0.0, 1e-3]\ninterval = 1e-6\n')
+                                   'x_range = [0.0, 1e-3]\nz_range = [0.0, 1e-3]\ninterval = 1e-6\n')
     with pytest.raises(SceneError, match="cannot be batched"):
         batch.check([box3(), box3()])
     with pytest.raises(SceneError, match='key "shape.type"'):
