@@ -196,7 +196,8 @@ def energy_figure(summary: dict, history: Path, path: Path) -> Path:
     rest = brought - (col["total"] + dc + dw)
     ax.plot(t * 1e9, rest, "m--", lw=1.2, label="unaccounted (brought in - the rest)")
     ax.set(xlabel="t (ns)", ylabel="energy (J)" if summary.get("geometry") == "3d" else "energy (J per m of depth)",
-           title=f"{summary['scene']}: energy_error {summary['energy_error']:+.4f} (the ledger's losses counted)")
+           title=f"{summary['scene']}: energy_error {summary['energy_error']:+.4f} " +
+           ("(the ledger's losses counted)" if "dissipation" in summary else "(no ledger: walls' losses unnamed)"))
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     path = Path(path)

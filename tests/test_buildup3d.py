@@ -39,18 +39,35 @@ def scene(*sets, data=BASE3):
     return parse_scene_dict(copy.deepcopy(data), "<stream3d test>", sets)
 
 
+def figures():
+    """scenarios/coating_buildup.py as a module (its end probe and figures)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("coating_buildup", Path(__file__).resolve().parents[1] /
+                                                  "scenarios" / "coating_buildup.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+END = {}  # the 3-particle run's end state (scenarios/coating_buildup.py: end_probe)
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("stream3d")
     two = _states(tmp, "two", scene("stream.0.count=2", f"scene.end_time={2 * INTERVAL}"))
-    three = _states(tmp, "three", scene())
-    return two, three
+    got = {}
+    s3 = buildup.run_buildup(scene(), tmp / "three", probe=figures().end_probe(END), on_stop=lambda s, t:
+                             got.__setitem__(t, copy.deepcopy(s.export_state())))
+    return two, (s3, got, tmp / "three")
 
 
 def test_particles_are_spheres_drawn_in_x_and_z(runs):
     """Particle k is a sphere of its diameter at (x_k, y_k, z_k), x and z uniform over x_range and z_range, moving
     at -speed along y; its diameter, speed and x are those of the 2D stream of the same seed (z is drawn after)."""
-    _, (s3, three) = runs
+    _, (s3, three, _) = runs
     st = scene().streams[0]
     d3 = buildup.draws(st)
     d2 = buildup.draws(dataclasses.replace(st, z_range=None))
@@ -72,7 +89,7 @@ def test_balances_of_a_3d_stream(runs):
     rebound of tests/test_contact3d.py, 1.9e-4 at cfl 0.3 for an elastic steel ball at 100 m/s, an error that
     goes as dt, not dt^2: here plastic copper at 500 m/s, 3 impacts); no pair came within reach without being in
     contact; the landed particles heated (adiabatic) and deformed."""
-    _, (s3, _) = runs
+    _, (s3, _, _) = runs
     st = s3["stream"]
     ke = sum(0.5 * s3["bodies"][p["name"]]["mass"] * p["speed"] ** 2 for p in st["particles"])
     assert abs(st["inserted_energy"] - ke) < 1e-12 * ke
@@ -95,7 +112,7 @@ def test_not_yet_inserted_particle_costs_nothing_3d(runs, tmp_path):
     (tolerance none: a particle not yet in does not exist in the kernels); a stream that starts later is, up to
     its first arrival, the substrate's run alone, bit for bit, clock and step counters included: no launch for
     it and no limit on the time step."""
-    (_, two), (_, three) = runs
+    (_, two), (_, three, _) = runs
     _same(two[2 * INTERVAL], three[2 * INTERVAL])
     _same(two[INTERVAL], three[INTERVAL])
     late = scene("stream.0.count=1", f"stream.0.start={INTERVAL}", f"scene.end_time={INTERVAL}")
@@ -162,6 +179,15 @@ def test_voxel_porosity_of_a_lattice_with_a_void():
     print("off the grid: porosity", m["porosity"], "pore voxels", m["pore_cells"], "of", m["envelope_cells"])
     assert abs(m["porosity"] - 24 / 960) <= 208 / 7680, m["porosity"]
     assert m["porosity"] > 0.0
+
+
+def test_3d_deposit_figures(runs, tmp_path):
+    """scenarios/coating_buildup.py draws a 3D deposit (a slice and the thickness map) and its energy balance."""
+    _, (s3, _, out) = runs
+    fig = figures()
+    assert fig.figure(s3, END, tmp_path / "deposit.png").stat().st_size > 10000
+    assert fig.energy_figure(s3, out / "history.csv", tmp_path / "energy.png").stat().st_size > 10000
+    assert fig.numbers(s3)["porosity"] == s3["stream"]["deposit"]["porosity"]
 
 
 def _without(key):
