@@ -23,7 +23,7 @@ quadrilaterals these are Wilkins' (HEMP) accelerations.
 
 Density comes from the geometric volume; the volumetric strain over the step
 is ln(V^n / V^(n-1)). Artificial viscosity: Wilkins' bulk q (quadratic + linear,
-length sqrt(A)). Anti-hourglass: corner velocities minus their least-squares
+its length the cell's thickness, that of the stable step). Anti-hourglass: corner velocities minus their least-squares
 linear fit (so triangles and linear fields feel nothing, and constants are
 untouched: momentum is conserved), opposed by f_k = -kappa rho c sqrt(A) dv_k,
 and the corner positions minus their least-squares affine map from the
@@ -270,8 +270,21 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         dev_power = (s_mid[0] * l00 + s_mid[1] * l11 - (s_mid[0] + s_mid[1]) * dzz
                      + scalar(2.0) * s_mid[2] * dxy)
         c_s = cm.sound_speed(mat, rho_new)
-        length = wp.sqrt(area)
-        q = cm.artificial_viscosity(rho_new, c_s, length, theta, av_linear, av_quadratic)
+        length = wp.sqrt(area)  # the hourglass viscosity's length
+        # the cell's thickness: twice the smallest centroid-edge distance (= the side of a square). It is the
+        # length of the bulk q (Wilkins 1980: the zone's thickness in the direction of compression) and of the
+        # stable step below, so that the step bounds q's damping: with sqrt(A) in q, a sliver of thickness w
+        # and length L (a stretched lip cell) gets a q coefficient sqrt(L / w) times the one its step allows,
+        # and the quadratic q's overshoot grows without bound (docs/notes/2026-12-18-crater-lip.md)
+        lmin = scalar(1.0e30)
+        for k in range(n):
+            a = node_rel(x, cell_nodes[s0 + k], origin)
+            b = node_rel(x, cell_nodes[s0 + (k + 1) % n], origin)
+            e = b - a
+            le = wp.length(e)
+            dist = wp.abs((cx - a[0]) * e[1] - (cy - a[1]) * e[0]) / le
+            lmin = wp.min(lmin, scalar(2.0) * dist)
+        q = cm.artificial_viscosity(rho_new, c_s, lmin, theta, av_linear, av_quadratic)
         dvol = volume - v_old
         de_dev = dev_power * dt / rho_mid
         p_old = pres[c]
@@ -438,15 +451,7 @@ def build_wilkins(scalar, axisym: bool, use_temperature: bool, heating: bool, lo
         # included) are accounted; only the hourglass viscosity goes through cell_heat
         energy[c] = energy[c] + (u_stiff - hg_energy[c]) / m
         hg_energy[c] = u_stiff
-        # stable step of this cell: twice the smallest centroid-edge distance over the signal speed
-        lmin = scalar(1.0e30)
-        for k in range(n):
-            a = node_rel(x, cell_nodes[s0 + k], origin)
-            b = node_rel(x, cell_nodes[s0 + (k + 1) % n], origin)
-            e = b - a
-            le = wp.length(e)
-            dist = wp.abs((cx - a[0]) * e[1] - (cy - a[1]) * e[0]) / le
-            lmin = wp.min(lmin, scalar(2.0) * dist)
+        # stable step of this cell: its thickness lmin over the signal speed
         speed = c_s * (scalar(1.0) + av_linear) + scalar(2.0) * av_quadratic * av_quadratic * lmin * wp.max(-theta, scalar(0.0))
         dt_c = wp.float64(lmin / (speed + wp.length(vbar)))
         if dt_c < clock[c0 + DT_CAND]:

@@ -953,15 +953,15 @@ _VISCOSITY = _table({
     "quadratic": _F(_nonneg(), 1.0, doc="quadratic coefficient beta in mu_ij^2"),
 }, lambda d: d)
 _MESH_VISCOSITY = _table({
-    "linear": _F(_nonneg(), 0.2, doc="linear coefficient Cl: - Cl rho c sqrt(A) div v"),
-    "quadratic": _F(_nonneg(), 2.0, doc="quadratic coefficient Cq: Cq^2 rho A (div v)^2"),
+    "linear": _F(_nonneg(), 0.2, doc="linear coefficient Cl: - Cl rho c l div v (l: the cell's thickness)"),
+    "quadratic": _F(_nonneg(), 2.0, doc="quadratic coefficient Cq: Cq^2 rho l^2 (div v)^2"),
 }, lambda d: d)
 _NUMERICS = {
     "artificial_viscosity": _F(_VISCOSITY, _VISCOSITY({}),
                                doc="SPH: Monaghan's pairwise viscosity in approach, times a Balsara-type "
                                    "switch (acts on compression, not on shear); its work heats"),
     "mesh_viscosity": _F(_MESH_VISCOSITY, _MESH_VISCOSITY({}),
-                         doc="Wilkins: the bulk q of a compressing cell, length sqrt(A); its work heats"),
+                         doc="Wilkins: the bulk q of a compressing cell, length l its thickness (the stable step's); its work heats"),
     "hourglass": _F(_number("a number in [0, 1] (Wilkins anti-hourglass coefficient)", lambda v: 0 <= v <= 1), 0.1,
                     doc="Wilkins: the corner velocities' departure from their linear fit, opposed by "
                         "kappa rho c sqrt(A); 0: off"),
