@@ -36,57 +36,49 @@ ST = _tool("study_table")
 
 CHEAP = {("cylinders", 16)}  # under 20 s on the development CPU (measured: 1 s); the rest is slow
 
-# (figure id, rung): the measured values of a missed criterion (2026-12-18, this code, the 2-core CPU)
-HOT32 = ("failed at 0.337 ns (step 7895), 32 across: a substrate cell at the crater lip (x = 1.9 nm, r = 0.215 um) "
-         "turned inside out under the sliding splat (the SPH-on-mesh contact's lip fragility, "
-         "docs/validation/coating_scenes.md); before it: crater 9.05 % of D, 0 detached, hottest now 1300.4 K")
-TWO32 = ("failed at 3.56 ns (step 1904), 32 across: a substrate cell between the particles (x = -0.89 um, y = 0.18 um) "
-         "turned inside out where the jets meet the extruded substrate; Tmax, touch heating meaningless after it")
-HOT500 = ("failed at 0.189 ns (step 4498), 500 m/s, 32 across: time step collapsed at the crater lip (particle at r = "
-          "0.201 um, substrate cell at x = 2.3 nm, r = 0.194 um); the 300 m/s run at 32 across completes")
+# (figure id, rung): the measured values of a missed criterion (2026-12-18, this code, the 2-core CPU). The 32-across
+# hot nanoparticle at 400 and 500 m/s: their lip faults (0.337, 0.189 ns) were the Wilkins q's (its length sqrt(A) on
+# stretched lip cells, docs/notes/2026-12-18-crater-lip.md); with the cell's thickness they run past them (to 0.36
+# and 0.30 ns here) but were not run to the end on this CPU (tools/device/round.sh lip): asserted, not marked.
+TWO32 = ("failed at 4.47 ns (step 3302), 32 across: time step collapsed in the substrate cell under the particles' "
+         "meeting point (x = 0.0 um, y = 0.068 um) where the two jets close over the extruded substrate (the sqrt(A) "
+         "q's fault at 3.56 ns is gone); Tmax 1525 K there, meaningless after it; energy -3.53 % up to it")
 MISSED = {
-    ("cylinders_energy", 16): "energy error -5.07 % at 16 across (-0.66 % at 32, -0.23 % at 64): the kinematic "
+    ("cylinders_energy", 16): "energy error -5.08 % at 16 across (-0.66 % at 32, -0.23 % at 64): the kinematic "
                               "contact's inelastic first touch, O(spacing), against the study's 3 %",
-    ("cylinders_length_symmetry", 16): "lengths SPH / Wilkins 188.40 / 183.35 mm at 16 across: 2.72 % apart "
+    ("cylinders_length_symmetry", 16): "lengths SPH / Wilkins 188.40 / 183.34 mm at 16 across: 2.72 % apart "
                                        "(1.62 % at 32, 0.80 % at 64) against 2 %",
-    ("cylinders_radius_symmetry", 16): "radii SPH / Wilkins 216.38 / 228.69 mm at 16 across: 5.53 % apart "
+    ("cylinders_radius_symmetry", 16): "radii SPH / Wilkins 216.38 / 228.70 mm at 16 across: 5.54 % apart "
                                        "against 2 %",
-    ("cylinders_radius_symmetry", 32): "radii SPH / Wilkins 220.32 / 228.51 mm at 32 across: 3.65 % apart "
+    ("cylinders_radius_symmetry", 32): "radii SPH / Wilkins 220.31 / 228.52 mm at 32 across: 3.65 % apart "
                                        "against 2 %",
     ("cylinders_radius_symmetry", 64): "radii SPH / Wilkins 223.26 / 228.10 mm at 64 across: 2.15 % apart "
-                                       "against 2 % (halving with the spacing: 5.53, 3.65, 2.15 %)",
+                                       "against 2 % (halving with the spacing: 5.54, 3.65, 2.15 %; 64: before the "
+                                       "q-length change, not rerun)",
     ("hot_nanoparticle_300_crater", 16): "crater 4.97 % of D at 300 m/s, 16 across, against 5-15 % (11.9 % at "
                                          "400 m/s, 22.5 % at 500 m/s: the unstated speed sets the crater)",
     ("hot_nanoparticle_300_crater", 32): "crater 4.34 % of D at 300 m/s, 32 across, against 5-15 %",
     ("hot_nanoparticle_500_crater", 16): "crater 22.5 % of D at 500 m/s, 16 across, against 5-15 %",
-    ("hot_nanoparticle_500_crater", 32): HOT500,
-    ("hot_nanoparticle_500_whiskers", 32): HOT500,
-    ("hot_nanoparticle_500_field", 32): HOT500,
-    ("hot_nanoparticle_400_crater", 32): HOT32,
-    ("hot_nanoparticle_400_whiskers", 32): HOT32,
-    ("hot_nanoparticle_400_field", 32): HOT32,
-    ("two_particles_tmax", 16): "Tmax 1198.5 K at 16 across (between the particles) against 1217-1345 K (the "
-                                "study's 1281 K; 1193.8 K with Taylor-Quinney 0.9)",
+    ("two_particles_tmax", 16): "Tmax 1197.2 K at 16 across (between the particles) against 1217-1345 K (the "
+                                "study's 1281 K; 1192.0 K with Taylor-Quinney 0.9)",
     ("two_particles_tmax", 32): TWO32,
     ("two_particles_where", 32): TWO32,
     ("two_particles_touch", 32): TWO32,
-    ("size_effect_small", 16): "heating 219.1 K (R = 0.5 um, 16 across) against 222.3-245.7 K (the study's 234 K)",
-    ("size_effect_small", 32): "heating 221.8 K (R = 0.5 um, 32 across) against 222.3-245.7 K (the study's 234 K)",
-    ("size_effect_large", 16): "heating 357.4 K (R = 5 um, 16 across) against 405.6-448.4 K (421.5 K at 32)",
-    ("size_effect_ratio", 16): "ratio 1.631 at 16 across against 1.734-1.916 (1.900 at 32)",
+    ("size_effect_small", 16): "heating 214.7 K (R = 0.5 um, 16 across) against 222.3-245.7 K (the study's 234 K)",
+    ("size_effect_small", 32): "heating 221.8 K (R = 0.5 um, 32 across, before the q-length change: not rerun) against "
+                               "222.3-245.7 K (the study's 234 K)",
+    ("size_effect_large", 16): "heating 348.8 K (R = 5 um, 16 across) against 405.6-448.4 K (421.5 K at 32)",
+    ("size_effect_ratio", 16): "ratio 1.625 at 16 across against 1.734-1.916 (1.900 at 32)",
 }
 
 # figure id: the measured values of a figure whose last rung changes it by 2 % or more (or fails)
 NOT_CONVERGED = {
     "hot_nanoparticle_300_crater": "crater 4.97 % of D at 16, 4.34 % at 32 across (300 m/s): 12.7 %",
-    "hot_nanoparticle_400_crater": "crater 11.9 % of D at 16 across; the 32 across run " + HOT32,
-    "hot_nanoparticle_400_field": "hottest now 1292.0 K at 16 across; the 32 across run " + HOT32,
-    "hot_nanoparticle_500_crater": "crater 22.5 % of D at 16 across; the 32 across run " + HOT500,
-    "hot_nanoparticle_500_field": "hottest now 1286.5 K at 16 across; the 32 across run " + HOT500,
-    "two_particles_tmax": "Tmax 1198.5 K at 16 across; the 32 across run " + TWO32,
-    "size_effect_large": "heating (R = 5 um) 357.4 K at 16, 421.5 K at 32 across: 17.9 % (shear bands as narrow as "
-                         "the cells: without conduction the heating rises with resolution)",
-    "size_effect_ratio": "ratio 1.631 at 16, 1.900 at 32 across: 16.5 % (the 5 um heating's, above)",
+    "two_particles_tmax": "Tmax 1197.2 K at 16 across; the 32 across run " + TWO32,
+    "size_effect_large": "heating (R = 5 um) 348.8 K at 16, 421.5 K at 32 across: 20.8 % (shear bands as narrow as "
+                         "the cells: without conduction the heating rises with resolution; 32: before the q-length "
+                         "change)",
+    "size_effect_ratio": "ratio 1.625 at 16, 1.900 at 32 across: 17.0 % (the 5 um heating's, above)",
 }
 
 

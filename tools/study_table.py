@@ -321,7 +321,8 @@ def markdown(doc: dict) -> str:
         if e.get("status") != "completed":  # the figure at the end of a failed run means nothing
             m = re.search(r"t = ([0-9.e+-]+) s", e.get("error", ""))
             return f"{e.get('status')} at {float(m.group(1)) * 1e9:.3g} ns" if m else str(e.get("status"))
-        return _fmt(e[key], key)
+        # a rung recorded before the Wilkins q took the cell's thickness (2026-12-18, crater lip) and not rerun
+        return _fmt(e[key], key) + (" (old q)" if e.get("old_q") else "")
 
     lines = ["| figure | the study | criterion | 16 across | 32 across | 64 across | last change | converged | "
              "meets the criterion |", "|---|---|---|---|---|---|---|---|---|"]
@@ -350,7 +351,7 @@ def markdown(doc: dict) -> str:
         e = doc[name]
         ee = f"{100 * e['energy_error']:+.2f} %" if e["status"] == "completed" else ""
         lines.append(f"| {e['row']} | {e['across']} | {e['elements']} | {e['steps']} | {e['wall_time_s']:.1f} | "
-                     f"{ee} | {e['status']} {e.get('error', '')[:60]} |")
+                     f"{ee} | {e['status']} {e.get('error', '')[:60]}{' (old q)' if e.get('old_q') else ''} |")
     return "\n".join(lines)
 
 

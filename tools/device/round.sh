@@ -12,6 +12,8 @@
 #   window   the window of copper on copper by every criterion at 32 across R (scenarios/window_cu_resolution.toml,
 #            docs/window.md: resolution dependence; RES to change the rung, e.g. RES=32,64)
 #   verlet   tests/test_verlet.py and test_stages.py on cuda:0, bench_sph.py --skin 0,0.2 (Verlet lists on CUDA)
+#   lip      the coating scenes at 32 across (the crater lip, docs/notes/2026-12-18-crater-lip.md): the study's
+#            rows through tools/study_table.py on cuda:0 (LIP_ROWS to choose: hot_nanoparticle_300,... two_particles)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -100,6 +102,13 @@ PY
     T 200 python3 "$REPO/tools/bench_sph.py" --device $dev --sizes 1e4,1e6 --skin 0,0.2,0,0.2 \
       --out "$out/bench_verlet.json" > /dev/null 2> "$out/bench_verlet.log"
     grep "N=" "$out/bench_verlet.log"
+    ;;
+  lip)  # the 32-across coating rows that take 30-100 min each on the 2-core CPU (one JSON line per row; GPU
+    # figures: label them so in docs/validation/study.md)
+    for row in $(echo "${LIP_ROWS:-hot_nanoparticle_400,hot_nanoparticle_500,hot_nanoparticle_300,two_particles}" | tr , ' '); do
+      T $((budget / 4)) python3 "$REPO/tools/study_table.py" --run "$row" --across 32 --device $dev \
+        --record "$out/study32_cuda.json" 2> "$out/lip_$row.log" | cut -c1-600
+    done
     ;;
   *) echo "unknown stage $stage"; exit 2 ;;
 esac
