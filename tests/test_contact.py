@@ -7,7 +7,7 @@ from contact_scenes import bars, rect, steel_scene, two_bodies
 from warp_impact.contact import boundary_loops, max_mesh_penetration, penetration, signed_clearance
 from warp_impact.kernels import clock as kc
 from warp_impact.scene import SceneError
-from warp_impact.solver import Solver
+from warp_impact.solver import SimulationFault, Solver
 
 PAIRS = [("wilkins", "wilkins"), ("sph", "sph"), ("sph", "wilkins")]
 CARRIED = dict(bodies=["left", "right"], sph_mass="carried")  # the default, said out loud
@@ -97,7 +97,8 @@ def test_effective_mass_contact_moves_the_carried_momentum(device):
     assert abs(t[:, kc.TOT_PX].sum()) > 0.05 * abs(t0[0, kc.TOT_PX])
 
 
-def punch(mode, corner, master="", device="cpu"):
+def punch(mode, corner, master="", device="cpu", until_fault=False):
+    """The deepest mesh penetration over the run, in spacings (until_fault: up to a fault, if one stops it)."""
     sp = 0.25e-3
     block = dict(name="block", method="wilkins", shape=rect(-4e-3, -2e-3, 8e-3, 2e-3), spacing=sp,
                  velocity=(0.0, 0.0))
@@ -116,7 +117,12 @@ def punch(mode, corner, master="", device="cpu"):
     s.prime()
     worst = 0.0
     for k in range(1, 11):
-        s.advance_to(sc.scene.end_time * k / 10)
+        try:
+            s.advance_to(sc.scene.end_time * k / 10)
+        except SimulationFault:
+            if not until_fault:
+                raise
+            break
         worst = max(worst, max_mesh_penetration(s))
     return worst / sp
 
@@ -132,7 +138,10 @@ def test_corner_fix_catches_what_johnson_misses(device):
     """One pass, the block's surface as master: the punch's corner, sitting over a master node, projects onto
     neither neighbouring segment in Johnson's original rule and sinks in; the corner rule catches it."""
     assert punch("corner", "study", master="block", device=device) < 0.01  # criterion, as above
-    assert punch("corner", "johnson", master="block", device=device) > 1.0
+    # Johnson's rule lets the corner sink in (measured 1.12 spacings at 0.4 us); the block's cells crushed under it
+    # then stop the run (time step collapse at 0.65 us, since the Wilkins q of a cell compressed across its
+    # thickness takes that thickness, not sqrt(A)): the penetration up to the stop
+    assert punch("corner", "johnson", master="block", device=device, until_fault=True) > 1.0
 
 
 def test_particles_on_a_substrate_never_interpenetrate(device):

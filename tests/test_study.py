@@ -38,8 +38,9 @@ CHEAP = {("cylinders", 16)}  # under 20 s on the development CPU (measured: 1 s)
 
 # (figure id, rung): the measured values of a missed criterion (2026-12-18, this code, the 2-core CPU). The 32-across
 # hot nanoparticle at 400 and 500 m/s: their lip faults (0.337, 0.189 ns) were the Wilkins q's (its length sqrt(A) on
-# stretched lip cells, docs/notes/2026-12-18-crater-lip.md); with the cell's thickness they run past them (to 0.36
-# and 0.30 ns here) but were not run to the end on this CPU (tools/device/round.sh lip): asserted, not marked.
+# stretched lip cells, docs/notes/2026-12-18-crater-lip.md); with the cell's thickness 400 m/s completes at 32 across
+# and meets every criterion (its crater does not converge: below); 500 m/s ran past its fault and was stopped at
+# 0.30 ns for CPU time (tools/device/round.sh lip runs it): asserted, not marked.
 TWO32 = ("failed at 4.47 ns (step 3302), 32 across: time step collapsed in the substrate cell under the particles' "
          "meeting point (x = 0.0 um, y = 0.068 um) where the two jets close over the extruded substrate (the sqrt(A) "
          "q's fault at 3.56 ns is gone); Tmax 1525 K there, meaningless after it; energy -3.53 % up to it")
@@ -57,7 +58,7 @@ MISSED = {
                                        "q-length change, not rerun)",
     ("hot_nanoparticle_300_crater", 16): "crater 4.97 % of D at 300 m/s, 16 across, against 5-15 % (11.9 % at "
                                          "400 m/s, 22.5 % at 500 m/s: the unstated speed sets the crater)",
-    ("hot_nanoparticle_300_crater", 32): "crater 4.34 % of D at 300 m/s, 32 across, against 5-15 %",
+    ("hot_nanoparticle_300_crater", 32): "crater 4.37 % of D at 300 m/s, 32 across, against 5-15 %",
     ("hot_nanoparticle_500_crater", 16): "crater 22.5 % of D at 500 m/s, 16 across, against 5-15 %",
     ("two_particles_tmax", 16): "Tmax 1197.2 K at 16 across (between the particles) against 1217-1345 K (the "
                                 "study's 1281 K; 1192.0 K with Taylor-Quinney 0.9)",
@@ -73,7 +74,8 @@ MISSED = {
 
 # figure id: the measured values of a figure whose last rung changes it by 2 % or more (or fails)
 NOT_CONVERGED = {
-    "hot_nanoparticle_300_crater": "crater 4.97 % of D at 16, 4.34 % at 32 across (300 m/s): 12.7 %",
+    "hot_nanoparticle_300_crater": "crater 4.97 % of D at 16, 4.37 % at 32 across (300 m/s): 12.1 %",
+    "hot_nanoparticle_400_crater": "crater 11.88 % of D at 16, 11.60 % at 32 across (400 m/s): 2.4 %",
     "two_particles_tmax": "Tmax 1197.2 K at 16 across; the 32 across run " + TWO32,
     "size_effect_large": "heating (R = 5 um) 348.8 K at 16, 421.5 K at 32 across: 20.8 % (shear bands as narrow as "
                          "the cells: without conduction the heating rises with resolution; 32: before the q-length "
