@@ -11,9 +11,11 @@ nothing: dt = 0). So a particle not yet inserted allocates nothing, launches not
 time step, and the run of the first k particles is, up to the (k+1)-th arrival, that of a stream of k
 particles bit for bit (tests/test_buildup.py).
 
-Contacts. Each particle is tested against every body already there in one kinematic pass, the earlier
-body master (a base body, or a particle that arrived before it): the pair's generated [[contact]] has
-``master`` = the earlier body, the stream's ``friction`` and ``bond``. One pass with SPH slaves is what the
+Contacts. Each particle is tested in one kinematic pass against the bodies already there that it can meet,
+the earlier body master (a base body, or a particle that arrived before it): the pair's generated [[contact]]
+has ``master`` = the earlier body, the stream's ``friction`` and ``bond`` (or ``normal = "penalty"``). Which
+pairs can meet is checked every PAIR_STEPS steps (near_pairs: the points' paths over the next chunk of steps,
+grown by their speeds); new ones make a restart of the same bodies with them ([physics] contact = "listed"). One pass with SPH slaves is what the
 bonding contact needs (docs/methods.md: bonding contact), and the later particle's points meet the earlier
 one's surface as a particle meets the substrate. Particles of one SPH body would fuse through their
 neighbour sums, so each is its own body (no sums across bodies).
@@ -36,6 +38,10 @@ from .kernels import sph as ks
 from .scene import Body, Contact, SceneError, Shape
 
 CUT_TRIES = 10000  # draws of a cut distribution before giving up (validation keeps the cut around the centre)
+PAIR_STEPS = 25  # the contact pairs are checked every this many steps (buildup.run_buildup: near_pairs)
+SPEED_MARGIN = 2.0  # near_pairs: a point may move at up to twice the speed it or a point that hits it has at a
+# check (jets at a contact's edge outrun the impact speed); the summary counts the pairs that came within reach
+# at a check without being in contact ("missed": 0 in every run measured)
 
 
 # -------------------------------------------------------------------------------------------- the draws
@@ -74,18 +80,97 @@ def particle_body(st, k: int, d: dict, y: float) -> Body:
                 velocity=(0.0, -d["speed"]), temperature=st.temperature)
 
 
-def stage_scene(scene, placed: list):
+def stage_scene(scene, placed: list, pairs: set | None = None):
     """The plain scene (no stream) of the base bodies and the placed particles (Body list, arrival order):
     each particle in contact with every body before it, that body master, with the stream's bond and
-    friction (the generated [[contact]] entries)."""
+    friction (the generated [[contact]] entries). pairs (a set of frozensets of two body names): only those
+    pairs are in contact ([physics] contact = "listed"; the pairs of base bodies keep the scene's settings);
+    None: every pair."""
     st = scene.streams[0]
     base = list(scene.bodies)
     contacts = list(scene.contacts)
+    if pairs is not None:
+        given = {frozenset(c.bodies) for c in contacts}
+        contacts += [Contact(bodies=(a.name, b.name)) for i, a in enumerate(base) for b in base[i + 1:]
+                     if frozenset((a.name, b.name)) not in given and scene.physics.contact != "listed"]
     for k, b in enumerate(placed):
         for other in base + placed[:k]:
-            contacts.append(Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
-                                    bond=st.bond))
-    return dataclasses.replace(scene, bodies=tuple(base + placed), contacts=tuple(contacts), streams=())
+            if pairs is None or frozenset((other.name, b.name)) in pairs:
+                contacts.append(Contact(bodies=(other.name, b.name), normal="penalty") if st.normal == "penalty" else
+                                Contact(bodies=(other.name, b.name), master=other.name, friction=st.friction,
+                                        bond=st.bond))
+    physics = scene.physics if pairs is None else dataclasses.replace(scene.physics, contact="listed")
+    return dataclasses.replace(scene, bodies=tuple(base + placed), contacts=tuple(contacts), streams=(),
+                               physics=physics)
+
+
+def contact_reach(scene) -> float:
+    """How near two bodies' extents must come for their contact to act (m): twice the largest radius of the
+    contact search (contact.search_radii: the slaves', the gathers' and the heat pairs' radii)."""
+    from .contact import scene_search_radii
+
+    return 2.0 * max(scene_search_radii(scene)[:3])
+
+
+def _gap(lo, hi):
+    """Distances between the boxes [lo_a, hi_a] and [lo_b, hi_b] of every pair (boxes (n, 2): (n, n))."""
+    d = np.maximum(lo[None, :, :] - hi[:, None, :], lo[:, None, :] - hi[None, :, :])
+    return np.sqrt((np.maximum(d, 0.0) ** 2).sum(axis=2))
+
+
+def _points(solver):
+    """(centres (n, 2), half sizes (n,), velocities (n, 2), body (n,)) of the contact points: SPH particles and
+    mesh nodes (a node's half size 0)."""
+    xs, hs, vs, bs = [], [], [], []
+    if solver.p is not None:
+        xs.append(solver.p.x.numpy())
+        hs.append(solver.p.half_spacing.numpy().astype(np.float64))
+        vs.append(solver.p.v.numpy().astype(np.float64))
+        bs.append(solver.p.body.numpy())
+    if solver.mesh is not None:
+        xs.append(solver.mesh.x.numpy())
+        hs.append(np.zeros(solver.mesh.n_nodes))
+        vs.append(solver.mesh.v.numpy().astype(np.float64))
+        bs.append(solver.mesh.node_body.numpy())
+    return np.concatenate(xs), np.concatenate(hs), np.concatenate(vs), np.concatenate(bs)
+
+
+def near_pairs(solver, dt: float, reach: float, extra: dict | None = None) -> tuple[list, set]:
+    """(names, pairs): the bodies and the pairs of them that can meet within dt (frozensets of names); extra =
+    {name: (centre, radius, velocity)}: a particle about to be inserted, a disk at one velocity.
+
+    Each point (particle, node) can reach the box of its path x .. x + v dt grown by its half size and
+    (SPEED_MARGIN - 1) |v| dt; a body's region is the box of its points' (a body at rest: its extent; a
+    particle in flight: its path). Bodies whose regions come within reach meet. A body that one of them can
+    hit is set moving by it: its region then grows by SPEED_MARGIN times the speed of the fastest point of
+    those whose own box comes within reach of it, times dt, and the pairs are those of the regions so grown
+    that come within reach."""
+    x, h, v, b = _points(solver)
+    names = list(solver.body_names)
+    for name, (c, r, vel) in (extra or {}).items():
+        names.append(name)
+        x, h = np.vstack([x, c]), np.append(h, r)
+        v, b = np.vstack([v, vel]), np.append(b, len(names) - 1)
+    speed = np.linalg.norm(v, axis=1)
+    g = (h + (SPEED_MARGIN - 1.0) * speed * dt)[:, None]
+    p_lo, p_hi = np.minimum(x, x + v * dt) - g, np.maximum(x, x + v * dt) + g  # each point's reach
+    nb = len(names)
+    lo, hi = np.full((nb, 2), np.inf), np.full((nb, 2), -np.inf)
+    np.minimum.at(lo, b, p_lo)
+    np.maximum.at(hi, b, p_hi)
+    first = _gap(lo, hi) <= reach
+    s = np.zeros(nb)
+    order = np.argsort(b, kind="stable")
+    cut = np.searchsorted(b[order], np.arange(nb + 1))
+    for i, j in zip(*np.nonzero(first)):  # the fastest point of j whose reach comes within reach of i's region
+        if i != j:
+            e = order[cut[j]:cut[j + 1]]
+            near_i = np.all((p_lo[e] <= hi[i] + reach) & (p_hi[e] >= lo[i] - reach), axis=1)
+            if near_i.any():
+                s[i] = max(s[i], float(speed[e][near_i].max()))
+    s *= SPEED_MARGIN * dt
+    near = _gap(lo - s[:, None], hi + s[:, None]) <= reach
+    return names, {frozenset((names[i], names[j])) for i, j in zip(*np.nonzero(np.triu(near, 1)))}
 
 
 def _elements(solver):
@@ -122,9 +207,11 @@ def insertion_height(solver, st, d: dict) -> float:
     return y_top + gap + r
 
 
-def grow(old, scene):
+def grow(old, scene, prime: bool = True):
     """A Solver of ``scene`` (old's bodies and then new ones, in order) holding old's state for old's bodies
-    and the initial state of the new ones; old must be at a stop (velocities synchronous)."""
+    and the initial state of the new ones; old must be at a stop (velocities synchronous). prime: the dt = 0
+    step for a new particle (without new bodies, e.g. new contact pairs alone, the copy is a restart: bit for
+    bit the run that goes on)."""
     from .solver import Solver
 
     new = Solver(scene, device=old.device, use_graph=old.use_graph)
@@ -136,6 +223,8 @@ def grow(old, scene):
         if "/model/" in k or k == "totals" or k not in a:
             continue
         have = a[k]
+        if k.startswith("particles/") and v.size == 0 and n_old > 0:
+            continue  # an effect that starts with the new pair (the contact ledger of the first particle): zeros
         if k.startswith("particles/") and v.shape[:1] == (n_old,) and have.shape[:1] == (n_new,) \
                 and v.shape[1:] == have.shape[1:]:
             have[:n_old] = v
@@ -154,7 +243,8 @@ def grow(old, scene):
         else:
             raise ValueError(f"insertion: array {k!r} of shape {v.shape} cannot go into {have.shape}")
     new.import_state(a)
-    new.step()  # at the stop: dt = 0, the new particle's priming step
+    if prime:
+        new.step()  # at the stop: dt = 0, the new particle's priming step
     return new
 
 
@@ -279,6 +369,7 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
         i = names.index(b.name)
         parts.append({"name": b.name, "time": d["time"], "diameter": d["diameter"], "speed": d["speed"],
                       "x": d["x"], "y": b.shape.center[1], "bonded": i in bonded, "deposited": i in dep,
+                      "energy": float(tot0[i, ks.TOT_KE] + tot0[i, ks.TOT_IE]),
                       "peak_temperature": float(tot[i, ks.TOT_PEAK_T]) if has_t else st.temperature,
                       "max_plastic_strain": float(tot[i, ks.TOT_EPSMAX])})
     n = len(placed)
@@ -287,17 +378,22 @@ def stream_summary(scene, solver, st, arrivals: list, placed: list, tot0, e_in: 
             "deposited_fraction": len(dep) / n if n else 0.0,
             "inserted_energy": e_in,
             "energy_accounting": "energy_error's initial energy is each body's kinetic + internal energy at its "
-                                 "insertion (t = 0 for the scene's bodies), summed",
+                                 "insertion (t = 0 for the scene's bodies), summed (per particle: its 'energy'); "
+                                 "with [output] dissipation the ledger's losses (summary 'dissipation') are counted",
             "deposit": metrics, "particles": parts}
 
 
 # -------------------------------------------------------------------------------------------- the driver
 
 def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | None = None, probe=None,
-                on_stop=None, durable: bool = True) -> dict:
+                on_stop=None, durable: bool = True, all_pairs: bool = False) -> dict:
     """Run a scene with a [[stream]] into out (runner.run_scenes calls it): the stops of [output] and the
     arrival times, a history row at each history stop (the columns of every body, zeros before a particle is
-    in), frames from the last arrival on (a frame's particle count is fixed), summary.json with "stream".
+    in), a frame at each frame stop from the first SPH body on (with the particles in then: the count grows),
+    summary.json with "stream".
+    Contact pairs: every PAIR_STEPS steps and at each stop the pairs that can meet before the next check
+    (near_pairs) join those in contact (the Solver is rebuilt, a restart, when some are new; at a stop after
+    its outputs); all_pairs: every pair from the start (tests).
     ``on_stop(solver, t)``: called at every stop before the particles due then are inserted (tests)."""
     from .output import FrameWriter, HistoryWriter, write_summary
     from .runner import history_columns, history_row, make_summary, stop_times
@@ -308,6 +404,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     names_scene = stage_scene(scene, [particle_body(st, k, d, 0.0) for k, d in enumerate(arrivals)])
     nb_full = len(names_scene.bodies)
     n_base = len(scene.bodies)
+    reach = contact_reach(names_scene)
     stops = {}
     for t, hist, frame in stop_times(scene.scene.end_time, scene.output.every, scene.output.history_every):
         stops[t] = (hist, frame)
@@ -317,8 +414,9 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     times = sorted(stops)
     out.mkdir(parents=True, exist_ok=True)
     history = HistoryWriter(out / "history.csv", history_columns(names_scene))
-    frames = FrameWriter(out, scene.output.format) if scene.output.every > 0 else None
-    solver = Solver(stage_scene(scene, []), device=device)
+    frames = FrameWriter(out, scene.output.format, varying_particles=True) if scene.output.every > 0 else None
+    pairs = None if all_pairs else {frozenset(c.bodies) for c in stage_scene(scene, [], set()).contacts}
+    solver = Solver(stage_scene(scene, [], pairs), device=device)
     solver.prime()
     tot0 = np.zeros((nb_full, ks.N_TOTALS))
     tot0[:n_base] = solver.body_totals()
@@ -326,7 +424,7 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
     row_t, row_steps = 0.0, 0  # the last row's time and step count (a row's dt: the mean step since)
     status, error = "completed", None
     wall = 0.0
-    t_last = arrivals[-1]["time"]
+    missed, rebuilds = set(), 0
 
     def padded():
         t = np.zeros((nb_full, ks.N_TOTALS))
@@ -334,44 +432,79 @@ def run_buildup(scene, out: Path, device: str | None = None, scene_dict: dict | 
         t[:len(cur)] = cur
         return t
 
+    def horizon(t_to):
+        """The time the next chunk of PAIR_STEPS steps can span (the step may grow: twice the present one), at
+        most to t_to."""
+        c = solver.clock.numpy()
+        dt = c[ks.DT_HALF] if c[ks.DT_HALF] > 0 else solver.dt_estimate
+        return min(2.0 * PAIR_STEPS * dt, max(t_to - c[ks.T_NOW], 0.0))
+
+    def check_pairs(t_to):
+        """Pairs within reach that are not in contact (none if the margin held), then the pairs that can meet
+        within the next chunk join: the Solver of the same bodies with them (a restart, bit for bit)."""
+        nonlocal solver, rebuilds
+        missed.update(near_pairs(solver, 0.0, reach)[1] - pairs)
+        new = near_pairs(solver, horizon(t_to), reach)[1] - pairs
+        if new:
+            pairs.update(new)
+            solver = grow(solver, stage_scene(scene, placed, pairs), prime=False)
+            rebuilds += 1
+
     try:
-        for t in times:
+        for n_stop, t in enumerate(times):
+            t_next = times[n_stop + 1] if n_stop + 1 < len(times) else t
             w0 = time.perf_counter()
-            if t > 0:
+            if t > 0 and pairs is None:
                 solver.advance_to(t)
+            elif t > 0:
+                while not solver.advance_to(t, max_steps=PAIR_STEPS):
+                    check_pairs(t)
             wall += time.perf_counter() - w0
             if on_stop is not None:
                 on_stop(solver, t)
+            inserted = False
             while nxt < st.count and arrivals[nxt]["time"] <= t:
                 d = arrivals[nxt]
-                placed.append(particle_body(st, nxt, d, insertion_height(solver, st, d)))
+                b = particle_body(st, nxt, d, insertion_height(solver, st, d))
+                placed.append(b)
+                if pairs is not None:
+                    c, r = np.asarray(b.shape.center), 0.5 * d["diameter"] + st.spacing
+                    pairs |= near_pairs(solver, horizon(t_next), reach, {b.name: (c, r, b.velocity)})[1]
                 w0 = time.perf_counter()
-                solver = grow(solver, stage_scene(scene, placed))
+                solver = grow(solver, stage_scene(scene, placed, pairs))
                 wall += time.perf_counter() - w0
                 tot0[n_base + nxt] = solver.body_totals()[n_base + nxt]
                 nxt += 1
+                inserted = True
             hist, frame = stops[t]
             if hist:
                 steps = solver.steps()
                 history.append(history_row(names_scene, solver, padded(), t,
                                            (t - row_t) / max(1, steps - row_steps)))
                 row_t, row_steps = t, steps
-            if frame and frames is not None and t >= t_last:
+            if frame and frames is not None and solver.p is not None:  # from the first SPH body on
                 fields = [f for f in scene.output.fields if f != "temperature" or solver.has_temperature()]
                 frames.write(t, {"points": solver.p.x.numpy(), "data": solver.fields(fields)} if solver.p else None,
                              solver.mesh_frame(fields))
+            if pairs is not None and not inserted and t_next > t:  # after the outputs (a rebuilt Solver's
+                w0 = time.perf_counter()                            # scratch, e.g. its effective masses, is not
+                check_pairs(t_next)                                 # computed until its next step)
+                wall += time.perf_counter() - w0
     except SimulationFault as e:
         status, error = "failed", str(e)
     finally:
         history.close()
         if frames is not None:
             frames.close()
-    cur = stage_scene(scene, placed)
+    cur = stage_scene(scene, placed, pairs)
     nb = len(cur.bodies)
     tot = solver.body_totals()
     e_in = float((tot0[n_base:nb, ks.TOT_KE] + tot0[n_base:nb, ks.TOT_IE]).sum())
     summary = make_summary(cur, solver, tot0[:nb], tot, wall, status, error, scene_dict)
     summary["stream"] = stream_summary(scene, solver, st, arrivals[:len(placed)], placed, tot0[:nb], e_in)
+    n_pairs = len(solver.contact.pairs) if solver.contact is not None else 0
+    summary["stream"]["pairs"] = {"in_contact": n_pairs, "all": nb * (nb - 1) // 2, "rebuilds": rebuilds,
+                                  "missed": len(missed), "all_pairs": all_pairs}
     write_summary(out / "summary.json", summary, durable)
     if probe is not None:
         probe(solver, "end")

@@ -663,7 +663,9 @@ _SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path
                                                              "scene file's folder")},
                                              lambda d: Shape(**d),
                                              "the cells of a mesh file: Wilkins cells as given, SPH one particle "
-                                             "per cell"), **_SOLID_KINDS})
+                                             'per cell; with geometry = "3d" a volume mesh (tetrahedra, hexahedra, '
+                                             "wedges, pyramids) filled with a cubic lattice of the body's spacing"),
+                   **_SOLID_KINDS})
 
 _VELOCITY = _vec2("a velocity [vx, vy] (m/s)", unit="m/s")
 _BODY = {
@@ -792,7 +794,8 @@ _CONTACT = {
                  doc='"kinematic": Johnson\'s correction of velocities and positions (inelastic); "penalty": a '
                      "conservative potential: between the particles' disks of two SPH bodies, of nodes or "
                      "particles on a mesh body's boundary segments (frictionless, without master, corner, sph_mass, "
-                     "sph_surface; with a mesh body cfl <= 0.5)"),
+                     "sph_surface; with a mesh body cfl <= 0.5); geometry = \"3d\": between particles' spheres, the "
+                     "only contact there (docs/methods.md: 3D contact)"),
     "bond": _F(_BOND, None, doc="bonding contact: slave SPH particles that meet the criterion while in contact are "
                                 "tied to the master surface (no separating normal, no tangential relative velocity) "
                                 "until released (docs/methods.md: bonding contact); kinematic, SPH slaves, one pass",
@@ -868,6 +871,9 @@ _STREAM = {
                                 "the particles before it; docs/methods.md: bonding contact)",
                shown="none (no bonding)"),
     "friction": _F(_nonneg(), 0.0, doc="the Coulomb coefficient of those pairs' kinematic contact"),
+    "normal": _F(_enum("kinematic", "penalty"), "kinematic",
+                 doc='those pairs\' contact ([[contact]] normal): "kinematic" (inelastic, bonds possible) or '
+                     '"penalty" (conservative springs between the particles\' disks; no bond, no friction)'),
     "deposit_cell": _F(_pos("m"), None, doc="the side of the square cells of the porosity count (summary.json "
                                             "stream.deposit)", shown="half the spacing"),
 }
@@ -884,12 +890,12 @@ def _device_check() -> _Check:
 
 
 def _contact_check() -> _Check:
-    desc = 'one of "auto", "on", "off" (or true / false)'
+    desc = 'one of "auto", "on", "listed", "off" (or true / false)'
 
     def fn(v):
         if isinstance(v, bool):
             return "on" if v else "off"
-        if v in ("auto", "on", "off"):
+        if v in ("auto", "on", "listed", "off"):
             return v
         raise _Bad(desc, v)
     return _Check(desc, fn)
@@ -932,7 +938,9 @@ _PHYSICS = {
                                          "thermal.conductivity > 0 (free surfaces adiabatic); every body's "
                                          "material then needs thermal"),
     "contact": _F(_contact_check(), "auto", doc='"auto" / "on" (true): rigid walls act and every pair of bodies '
-                                                'is in contact; "off" (false): neither, no [[contact]] allowed'),
+                                                'is in contact; "listed": rigid walls act and only the pairs of '
+                                                '[[contact]] entries are in contact; "off" (false): neither, no '
+                                                '[[contact]] allowed'),
 }
 _OUTPUT = {
     "dir": _F(_text("a folder path (string)"), None,  # None -> "out/<scene name>"
@@ -947,6 +955,11 @@ _OUTPUT = {
     "checkpoint_every": _F(_nonneg("s"), 0.0,
                            doc="simulated time between checkpoint.h5 writes (at the first history or frame stop "
                                "at or after each multiple, and at the end); 0: none"),
+    "dissipation": _F(_boolean(), False,
+                      doc="measure the kinetic energy (J; per unit depth in plane strain) that the kinematic contact "
+                          "passes (bond ties included) and the rigid walls remove, at each step's synchronous "
+                          "velocity: summary.json \"dissipation\", counted in energy_error (SPH bodies in 2D, "
+                          "frictionless walls; docs/methods.md: dissipation)"),
 }
 _VISCOSITY = _table({
     "linear": _F(_nonneg(), 0.5, doc="linear coefficient alpha in mu_ij"),
@@ -1135,6 +1148,7 @@ class Output:
     format: str = _d(_OUTPUT, "format")
     history_every: float = _d(_OUTPUT, "history_every")   # resolved: end_time / 200 for 0 in the file
     checkpoint_every: float = _d(_OUTPUT, "checkpoint_every")
+    dissipation: bool = _d(_OUTPUT, "dissipation")
 
 
 @dataclass(frozen=True)
@@ -1314,6 +1328,7 @@ class Stream:
     temperature: float = _d(_STREAM, "temperature")
     bond: Bond | None = None
     friction: float = _d(_STREAM, "friction")
+    normal: str = _d(_STREAM, "normal")
     deposit_cell: float | None = _d(_STREAM, "deposit_cell")  # m; None: half the spacing
 
     def arrival(self, k: int) -> float:
@@ -1524,7 +1539,7 @@ def _signed_distances(shape: Shape, point, normal) -> list[float]:
         return [g(q) for q in shape.vertices]
     import meshio  # a mesh file: its nodes (read here only for a symmetry line)
 
-    return [g(q) for q in meshio.read(shape.file).points[:, :2]]
+    return [g(q) for q in meshio.read(shape.file).points[:, :len(point)]]
 
 
 def _check_symmetry(b: Boundary, boundaries, bodies: Mapping[str, Body], physics, conduction: bool) -> None:
@@ -1640,11 +1655,28 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
             if settings.end_time < last:
                 raise _Bad(f"an end_time at or after the last arrival, start + (count - 1) interval = {last:g} s "
                            f"([scene] end_time = {settings.end_time:g} s)", st.interval, path=("interval",))
+            if st.normal == "penalty" and (st.bond is not None or st.friction > 0):
+                raise _Bad('no bond and no friction with normal = "penalty" (the bond ties the kinematic '
+                           "correction's contact points; the springs are frictionless)", kind="text",
+                           path=("bond" if st.bond is not None else "friction",))
             if st.bond is not None and st.bond.temperature is not None and not physics.thermal:
                 raise _Bad("[physics] thermal = true for a temperature criterion (else the temperature does not "
                            "change)", kind="text", path=("bond", "temperature"))
             out.append(st)
     return tuple(out)
+
+
+def _check_dissipation(source, settings, numerics, bodies, boundaries) -> None:
+    """[output] dissipation: what its measurement (kernels/ledger.py, the SPH integrate's walls) covers."""
+    with _at(source, "[output]"):
+        why = ("SPH bodies only (the mesh nodes' share is not measured yet)"
+               if any(b.method != "sph" for b in bodies.values()) else
+               f"geometry plane_strain or axisymmetric (it is {NOT_3D})" if settings.geometry == "3d" else
+               '[numerics] sph_inertia = "carried"' if numerics.sph_inertia != "carried" else
+               "frictionless walls (a wall's friction heat is already internal energy)"
+               if any(b.type == "rigid_wall" and b.friction > 0 for b in boundaries) else None)
+        if why:
+            raise _Bad(f"false, or {why}", True, path=("dissipation",))
 
 
 def _yield_key(s: Strength) -> tuple[str | None, float]:
@@ -1717,11 +1749,38 @@ def _check_body_dim(v: dict, dim: int) -> None:
     if dim == 3:
         if v["method"] != "sph":
             raise _Bad(f'"sph" (mesh (Wilkins) bodies are {NOT_3D})', v["method"], path=("method",))
-        if shape.type not in SOLID_SHAPES:
-            raise _Bad(f"box, cylinder or sphere ({shape.type} is a 2D shape; mesh files are {NOT_3D})", shape.type,
+        if shape.type not in SOLID_SHAPES + ("mesh",):
+            raise _Bad(f"box, cylinder, sphere or mesh (a volume mesh file; {shape.type} is a 2D shape)", shape.type,
                        path=("shape", "type"))
         if any(v["stress"]):
             raise _Bad(f"no initial stress (it is {NOT_3D})", list(v["stress"]), path=("stress",))
+
+
+def _check_volume_mesh(v: dict, path: Path) -> None:
+    """A 3D body's volume mesh file (geometry.volume_mesh_tets): readable, 3D cells of positive volume, a spacing
+    that puts at least two lattice points across it and at most MAX_ELEMENTS in it."""
+    import numpy as np
+
+    from .geometry import tet_volumes, volume_mesh_tets
+
+    try:
+        tets = volume_mesh_tets(str(path))
+    except ValueError as e:
+        raise _Bad(str(e), str(path), path=("shape", "file")) from None
+    except Exception as e:  # meshio's own errors: an unknown format, a truncated file
+        raise _Bad(f"a volume mesh file meshio can read ({type(e).__name__}: {e})", str(path),
+                   path=("shape", "file")) from None
+    if v["spacing"] is None:
+        raise _Bad("the lattice spacing of a 3D mesh shape (m): the mesh's cells are filled with a cubic lattice",
+                   kind="missing", path=("spacing",))
+    ext = tets.reshape(-1, 3).max(axis=0) - tets.reshape(-1, 3).min(axis=0)
+    if v["spacing"] > ext.min() / 2:
+        raise _Bad(f"at most half the smallest side of the mesh's bounding box = {ext.min() / 2:g} m", v["spacing"],
+                   path=("spacing",))
+    n = float(np.abs(tet_volumes(tets)).sum()) / v["spacing"] ** 3
+    if n > MAX_ELEMENTS:
+        raise _Bad(f"a larger spacing (the body would have {n:.3g} particles, at most {MAX_ELEMENTS:.0e})",
+                   v["spacing"], path=("spacing",))
 
 
 def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> None:
@@ -1745,10 +1804,17 @@ def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> N
 def _check_3d(source: str, physics, numerics, materials, used, bodies, boundaries, contacts, initial,
               conduction: bool) -> None:
     """What geometry = "3d" does not do yet is refused here (docs/methods.md: 3D)."""
-    with _at(source, "[physics]"):
-        if physics.contact != "off" and len(bodies) > 1:
-            raise _Bad(f'"off" with more than one body (contact between bodies is {NOT_3D})', physics.contact,
-                       path=("contact",))
+    in_contact = physics.contact != "off" and len(bodies) > 1
+    if in_contact:  # every pair a penalty pair (kernels/contact3d.py; the kinematic correction is 2D only)
+        names = list(bodies)
+        given = {frozenset(c.bodies) for c in contacts}  # their normal is checked below
+        for a in range(len(names)):
+            for b in range(a + 1, len(names)):
+                if frozenset((names[a], names[b])) not in given and physics.contact != "listed":
+                    with _at(source, "[physics]"):
+                        raise _Bad(f'"off", or a [[contact]] with normal = "penalty" for bodies "{names[a]}" and '
+                                   f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
+                                   f"kinematic correction is {NOT_3D})", physics.contact, path=("contact",))
     with _at(source, "[numerics]"):
         for key, off in (("artificial_stress", 0.0), ("particle_shift", 0.0), ("sph_inertia", "carried")):
             if getattr(numerics, key) != off:
@@ -1768,9 +1834,13 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                 raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
-    if contacts:
-        with _at(source, _label("contact", {}, 0)):
-            raise _Bad(f"no [[contact]] (contact between bodies is {NOT_3D})", kind="text", path=("bodies",))
+    for i, c in enumerate(contacts):
+        with _at(source, _label("contact", {"name": c.name}, i)):
+            if c.normal != "penalty":
+                raise _Bad(f'"penalty" (the kinematic correction of velocities and positions is {NOT_3D}: set '
+                           'normal = "penalty" for a conservative pair force)', c.normal, path=("normal",))
+            if c.heat == "perfect":
+                raise _Bad(f'"none" (heat across contacts is {NOT_3D})', c.heat, path=("heat",))
     if initial:
         with _at(source, _label("initial", {}, 0)):
             raise _Bad(f"no [[initial]] (initial temperature regions are {NOT_3D})", kind="text", path=("region",))
@@ -1856,6 +1926,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                     raise _Bad(f"an existing mesh file (relative paths are read from {base})", shape.file,
                                path=("shape", "file"))
                 v["shape"] = dataclasses.replace(shape, file=str(p))
+                if dim == 3:  # a volume mesh filled with a lattice: the spacing is the lattice's
+                    _check_volume_mesh(v, p)
                 v["spacing"] = 0.0 if v["spacing"] is None else v["spacing"]
             else:
                 if v["spacing"] is None:
@@ -1986,6 +2058,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
     if dim == 3:
         _check_3d(source, physics, numerics, materials, used, bodies, boundaries, contacts, initial, conduction)
 
+    if output.dissipation:
+        _check_dissipation(source, settings, numerics, bodies, boundaries)
     streams = _streams(raw, source, settings, physics, output, materials, bodies, boundaries)
     return Scene(source=source, scene=settings, physics=physics, output=output, numerics=numerics,
                  materials=tuple(materials.values()), bodies=tuple(bodies.values()), boundaries=tuple(boundaries),

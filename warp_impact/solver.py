@@ -30,7 +30,7 @@ import warp as wp
 
 from . import stages
 from . import state as st
-from .contact import ContactSet
+from .contact import ContactSet, ContactSet3D
 from .kernels import sph as ks
 from .kernels import sph3d as ks3
 from .kernels import wilkins as kw
@@ -92,7 +92,8 @@ class Solver:
             if f.sph:
                 self.p = st.build_particles(scene, self.K, f.scalar, self.device, f.use_temperature, f.heating,
                                             f.walls, f.strength, index, contact=f.contact, body_scene=body_scene,
-                                            art_stress=f.art_stress, shift=f.shift)
+                                            art_stress=f.art_stress, shift=f.shift,
+                                            dissipation=f.dissipation)
             if f.wilkins:
                 self.KW = kw.build_wilkins(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.local,
                                            f.mixture)
@@ -101,8 +102,11 @@ class Solver:
             self.scene_ranges = self._scene_ranges(scenes)
             if scene.initial:
                 apply_initial_temperatures(scene, self.p, self.mesh, index)
-            self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric,
-                                      body_scene=body_scene) if f.contact else None
+            if f.contact and f.dim == 3:  # penalty pairs between SPH bodies (scene.py refuses the rest in 3D)
+                self.contact = ContactSet3D(scene, f.scalar, self.device, self.p)
+            else:
+                self.contact = ContactSet(scene, f.scalar, self.device, self.p, self.mesh, f.axisymmetric,
+                                          body_scene=body_scene) if f.contact else None
             self.conduction = None
             if f.conduction:
                 self.conduction = ConductionStage(scene, f.scalar, f.axisymmetric, self.device, self.p, self.mesh,
@@ -124,6 +128,8 @@ class Solver:
                                  ("cells", self.mesh.cell_body if self.mesh else None)) if body is not None}
             self.mirror = None  # the symmetry line's mirror particles (stages/symmetry.py: Mirror sets it)
             self.stages = stages.build_step(self)  # the step: the stages this run needs, in order
+            if isinstance(self.contact, ContactSet3D):  # it reads the neighbour stage's grid
+                self.contact.bind(self)
         self.cells = self.stage("sph_neighbours").cells if f.sph else None
         self.use_graph = use_graph
         self.graph = None
@@ -221,11 +227,14 @@ class Solver:
     def clock_values(self):
         return self.clock.numpy(), self.counters.numpy()
 
-    def advance_to(self, t_stop: float, max_chunk: int = 1000):
-        """Advance until t = t_stop with velocities synchronised at t_stop."""
+    def advance_to(self, t_stop: float, max_chunk: int = 1000, max_steps: int | None = None) -> bool:
+        """Advance until t = t_stop with velocities synchronised at t_stop; True once there. max_steps: return
+        False after that many steps short of it (the state is then mid-leapfrog, as complete as at a stop:
+        export_state / import_state go on bit for bit; buildup.py checks its contact pairs between chunks)."""
         c = self.clock.numpy()
         c[ks.T_STOP] = t_stop
         self.clock.assign(c)  # one small host->device copy per stop, not per step
+        done = 0
         while True:
             c, k = self.clock_values()
             if k[ks.FAULT] != ks.FAULT_NONE:
@@ -234,11 +243,16 @@ class Solver:
             if over > 0:
                 raise SimulationFault(self.overflow_message(c, k, over))
             if c[ks.T_NOW] >= t_stop and c[ks.DT_HALF] == 0.0:
-                return
+                return True
+            if max_steps is not None and done >= max_steps:
+                return False
             dt = c[ks.DT_HALF] if c[ks.DT_HALF] > 0 else self.dt_estimate
             n = int(min(max_chunk, max(1, math.ceil((t_stop - c[ks.T_NOW]) / dt) + 1)))
+            if max_steps is not None:
+                n = min(n, max_steps - done)
             for _ in range(n):
                 self.step()
+            done += n
 
     def overflow_message(self, c, k, count: int) -> str:
         """A neighbour list overflowed (c, k: the scene's clock and counters)."""
