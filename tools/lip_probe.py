@@ -24,7 +24,7 @@ import numpy as np
 
 
 def cell_geometry(x, nodes):
-    """(area, aspect = longest edge / (2 area / longest edge), smallest interior angle in degrees, lmin of the
+    """(area, aspect = longest edge^2 / (2 area), smallest and largest interior angle (degrees), lmin of the
     kernel's stable step: twice the smallest centroid-edge distance)."""
     p = x[nodes]
     q = np.roll(p, -1, axis=0)
@@ -34,11 +34,8 @@ def cell_geometry(x, nodes):
     e = q - p
     le = np.linalg.norm(e, axis=1)
     lmin = (2.0 * np.abs((c[0] - p[:, 0]) * e[:, 1] - (c[1] - p[:, 1]) * e[:, 0]) / le).min()
-    a_in = -np.roll(e, 1, axis=0)
-    cosang = (a_in * e).sum(1) / (np.linalg.norm(a_in, axis=1) * le)
-    crs = a_in[:, 0] * e[:, 1] - a_in[:, 1] * e[:, 0]
-    ang = np.degrees(np.arctan2(crs, -(a_in * e).sum(1)))  # interior angle in (-180, 180]: negative = reflex
-    ang = np.where(ang < 0, 360.0 + ang, ang)
+    u, w = q - p, np.roll(p, 1, axis=0) - p  # to the next and the previous node
+    ang = np.degrees(np.arctan2(u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0], (u * w).sum(1))) % 360.0  # > 180: reflex
     return area, le.max() ** 2 / (2.0 * abs(area)) if area else np.inf, ang.min(), ang.max(), lmin
 
 
