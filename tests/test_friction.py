@@ -95,9 +95,10 @@ def test_friction_narrows_the_foot_of_the_taylor_bar(method, device):
 
 # sha256 of the final positions and velocities of taylor(method, 0.0, 3e-6) on the CPU in float64, from the
 # code before wall friction and gravity existed (commit ac5ef6d): frictionless walls and zero gravity must
-# add exactly nothing (a regression value, exact on the CPU).
+# add exactly nothing (a regression value, exact on the CPU). The Wilkins value is the same run after the bulk q took
+# the cell's thickness as its length (2026-12-18, docs/notes/2026-12-18-crater-lip.md; before: 31fa7c5a...371e732).
 BEFORE = {"sph": "b0dd1aaee7d2c26bc05c99bca5f5041e70da001aeb1f3d39c95ed90044d03b94",
-          "wilkins": "31fa7c5a372ea88d8a69d768a0e92e96e000fe74b4670b0e32972b409371e732"}
+          "wilkins": "1add3e12a41708119d21dc2c35b14b3ba0febb6d5db5dbbb05a9768a676fd9cc"}
 
 
 def state_hash(result):
