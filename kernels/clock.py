@@ -306,7 +306,7 @@ def rigid_walls(x: Any, v: Any, offset: wp.float64, wall_point: wp.array(dtype=A
 
 
 @wp.func(module=MODULE)
-def hold_velocity(vh: wp.vec2d, v: wp.vec2d, m: wp.float64, hold_impulse: wp.array(dtype=wp.vec2d),
+def hold_velocity(vh: Any, v: Any, m: wp.float64, hold_impulse: wp.array(dtype=Any),
                   hold_work: wp.array(dtype=wp.float64), i: int):
     """A point held at velocity vh instead of its kicked v (a "fixed" boundary's velocity; particles and nodes):
     adds the constraint's impulse J = m (vh - v) and its work J . vh: the point moves at vh, so the work the

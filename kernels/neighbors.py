@@ -174,16 +174,27 @@ def fill_from_cells(
     finish(i, n, count, overflow, nbr.shape[0], 0)
 
 
+@wp.func(module=MODULE)
+def as_vec3f(p: wp.vec2d) -> wp.vec3:
+    """A position as the HashGrid's float32 point (2D: z = 0)."""
+    return wp.vec3(float(p[0]), float(p[1]), 0.0)
+
+
+@wp.func(module=MODULE)
+def as_vec3f(p: wp.vec3d) -> wp.vec3:  # noqa: F811 (an overload: Warp picks it by the argument's type)
+    return wp.vec3(float(p[0]), float(p[1]), float(p[2]))
+
+
 @wp.kernel(module=MODULE)
-def to_vec3f(x: wp.array(dtype=wp.vec2d), x3: wp.array(dtype=wp.vec3)):
+def to_vec3f(x: wp.array(dtype=Any), x3: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    x3[i] = wp.vec3(float(x[i][0]), float(x[i][1]), 0.0)
+    x3[i] = as_vec3f(x[i])
 
 
 @wp.kernel(module=MODULE)
 def fill_from_hashgrid(
     grid: wp.uint64,
-    x: wp.array(dtype=wp.vec2d),
+    x: wp.array(dtype=Any),
     x3: wp.array(dtype=wp.vec3),
     body: wp.array(dtype=int),
     radius: wp.array(dtype=wp.float64),
@@ -192,31 +203,8 @@ def fill_from_hashgrid(
     count: wp.array(dtype=int),
     overflow: wp.array(dtype=int),
 ):
-    """Same result as fill_from_cells, candidates from a wp.HashGrid query."""
-    i = wp.tid()
-    n = offer_candidates(i, wp.hash_grid_query(grid, x3[i], query_radius), x, body, radius, nbr)
-    finish(i, n, count, overflow, nbr.shape[0], 0)
-
-
-@wp.kernel(module=MODULE)
-def to_vec3f_3d(x: wp.array(dtype=wp.vec3d), x3: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    x3[i] = wp.vec3(float(x[i][0]), float(x[i][1]), float(x[i][2]))
-
-
-@wp.kernel(module=MODULE)
-def fill_from_hashgrid_3d(
-    grid: wp.uint64,
-    x: wp.array(dtype=wp.vec3d),
-    x3: wp.array(dtype=wp.vec3),
-    body: wp.array(dtype=int),
-    radius: wp.array(dtype=wp.float64),
-    query_radius: float,
-    nbr: wp.array2d(dtype=int),
-    count: wp.array(dtype=int),
-    overflow: wp.array(dtype=int),
-):
-    """fill_from_hashgrid in 3D (geometry = "3d": the grid's 3 x 3 x 3 cells)."""
+    """Same result as fill_from_cells, candidates from a wp.HashGrid query (2D and 3D: x of vec2d or vec3d, the
+    grid's 3 x 3 or 3 x 3 x 3 cells)."""
     i = wp.tid()
     n = offer_candidates(i, wp.hash_grid_query(grid, x3[i], query_radius), x, body, radius, nbr)
     finish(i, n, count, overflow, nbr.shape[0], 0)
@@ -313,11 +301,11 @@ class HashGridList:
 
     def build(self, x, body, radius, nbr, count, overflow):
         dev = x.device
-        to, fill = (to_vec3f_3d, fill_from_hashgrid_3d) if self.dim == 3 else (to_vec3f, fill_from_hashgrid)
-        launch(to, self.n_points, self, device=dev, x=x)
+        launch(to_vec3f, self.n_points, self, device=dev, x=x)
         self.grid.build(self.x3, self.cell)
-        launch(fill, self.n, self, device=dev, grid=self.grid.id, query_radius=float(self.cell), x=x,
-               body=body, radius=radius, nbr=nbr, count=count, overflow=overflow)
+        # grid typed: a generic kernel's launch infers the types of its arguments (an int would be int32)
+        launch(fill_from_hashgrid, self.n, self, device=dev, grid=wp.uint64(self.grid.id), query_radius=float(self.cell),
+               x=x, body=body, radius=radius, nbr=nbr, count=count, overflow=overflow)
 
 
 class GroupedHashGridList:

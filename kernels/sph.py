@@ -118,7 +118,8 @@ def kernel_w(scalar, module, dim: int = 2):
     def hdim(h: scalar) -> scalar:  # h^dim
         if wp.static(dim == 3):
             return h * h * h
-        return h * h
+        else:
+            return h * h
 
     @wp.func(module=module)
     def w(r: scalar, h: scalar) -> scalar:
@@ -148,7 +149,7 @@ SHIFT_REACH = 0.75  # the particle shift acts on pairs nearer than this times th
 
 
 def make_pair_viscosity(scalar, func, rel, dw_fn, vec, pos, axisym: bool):
-    """The pairwise artificial viscosity of a module (2D and kernels/sph3d.py: vec, pos the velocity and position
+    """The pairwise artificial viscosity of a module (2D and 3D: vec, pos the velocity and position
     types; rel its relative position, dw_fn its kernel derivative)."""
     two_pi = scalar(2.0 * math.pi)
 
@@ -179,40 +180,104 @@ def make_pair_viscosity(scalar, func, rel, dw_fn, vec, pos, axisym: bool):
     return pair_viscosity
 
 
+JACOBI_SWEEPS = 8  # sweeps of the 4 x 4 Jacobi eigen-solver of the 3D guard (a fixed count; docs/methods.md: 3D)
+
+
+def _names(scalar, dim, axisym, use_temperature, heating, mixture, art_stress, shift, eff_inertia) -> str:
+    tag = "f64" if scalar == wp.float64 else "f32"
+    geo = "3d" if dim == 3 else ("ax" if axisym else "ps")
+    return (f"warp_impact_sph_{tag}_{geo}_{int(use_temperature)}{int(heating)}"
+            f"{'_mix' if mixture else ''}{'_as' if art_stress else ''}{'_sh' if shift else ''}"
+            f"{'_mi' if eff_inertia else ''}")
+
+
 @functools.cache
 def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixture: bool = False,
-              art_stress: bool = False, shift: bool = False, eff_inertia: bool = False):
+              art_stress: bool = False, shift: bool = False, eff_inertia: bool = False, dim: int = 2):
     """Kernels of one SPH variant (precision x geometry x thermal features; mixture: the mixture rules;
     art_stress: the artificial stress term; shift: the particle shift; eff_inertia: the effective masses as
-    the particles' inertia, [numerics] sph_inertia = "effective")."""
-    tag = "f64" if scalar == wp.float64 else "f32"
-    module = (f"warp_impact_sph_{tag}_{'ax' if axisym else 'ps'}_{int(use_temperature)}{int(heating)}"
-              f"{'_mix' if mixture else ''}{'_as' if art_stress else ''}{'_sh' if shift else ''}"
-              f"{'_mi' if eff_inertia else ''}")
+    the particles' inertia, [numerics] sph_inertia = "effective"; dim = 3: geometry = "3d", where axisym and the
+    optional terms are off, scene.py refusing them).
+
+    One code for both dimensions: the vectors have dim components, B is (dim + 1) x (dim + 1). What differs is
+    in the per-dimension functions below: the guarded inverse of T (eig3 in 2D, a Jacobi sweep of the 4 x 4 in
+    3D), the deviator's storage and its Jaumann update (in-plane (Sxx, Syy, Sxy) with the out-of-plane or hoop
+    rate in 2D; the full 3 x 3 with its spin in 3D), and the axisymmetric hoop terms."""
+    assert dim in (2, 3) and not (dim == 3 and (axisym or mixture or art_stress or shift or eff_inertia))
+    module = _names(scalar, dim, axisym, use_temperature, heating, mixture, art_stress, shift, eff_inertia)
     func, kernel = module_decorators(module)
     cm = make_constitutive(scalar, module, mixture)
     Material = cm.Material
     vec2 = wp.types.vector(2, scalar)
     vec3 = wp.types.vector(3, scalar)
     vec4 = wp.types.vector(MAX_COMPONENTS, scalar)
+    vec6 = wp.types.vector(6, scalar)
     mat33 = wp.types.matrix((3, 3), scalar)
-    w_fn, dw_fn = kernel_w(scalar, module)
+    vec = vec2 if dim == 2 else vec3  # velocities, accelerations, gradients
+    pos = wp.vec2d if dim == 2 else wp.vec3d  # positions (float64)
+    pvec = wp.types.vector(dim + 1, scalar)  # p = (1, dx / h)
+    bmat_t = wp.types.matrix((dim + 1, dim + 1), scalar)  # T and B
+    matd = wp.types.matrix((dim, dim), scalar)  # the velocity gradient L
+    dev_t = vec3 if dim == 2 else vec6  # the stored deviator (module docstring; docs/methods.md: 3D)
+    w_fn, dw_fn = kernel_w(scalar, module, dim)
     two_pi = scalar(2.0 * math.pi)
+    two_thirds = 2.0 / 3.0  # closure floats keep full precision (inline literal expressions are float32)
 
     @func
-    def rel(a: wp.vec2d, b: wp.vec2d) -> vec2:
+    def rel(a: pos, b: pos) -> vec:
         d = a - b
-        return vec2(scalar(d[0]), scalar(d[1]))
+        if wp.static(dim == 3):
+            return vec(scalar(d[0]), scalar(d[1]), scalar(d[2]))
+        else:
+            return vec(scalar(d[0]), scalar(d[1]))
 
     @func
-    def area_of(vol: scalar, x: wp.vec2d) -> scalar:
-        """A particle's area: its volume, or volume / (2 pi r) in axisymmetry."""
+    def to64(a: vec) -> pos:
+        if wp.static(dim == 3):
+            return wp.vec3d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]))
+        else:
+            return wp.vec2d(wp.float64(a[0]), wp.float64(a[1]))
+
+    @func
+    def from64(a: pos) -> vec:
+        if wp.static(dim == 3):
+            return vec(scalar(a[0]), scalar(a[1]), scalar(a[2]))
+        else:
+            return vec(scalar(a[0]), scalar(a[1]))
+
+    @func
+    def moments(e: vec) -> pvec:
+        """p = (1, e): e the relative position over h."""
+        if wp.static(dim == 3):
+            return pvec(scalar(1.0), e[0], e[1], e[2])
+        else:
+            return pvec(scalar(1.0), e[0], e[1])
+
+    @func
+    def grad_part(c: pvec, wv: scalar, inv_h: scalar) -> vec:
+        """grad phi_j(x_i) = w_ij (B_i p_j)_{1..dim} / h from c = B_i p_j and wv = w_ij (the products in the order
+        of the separate 2D and 3D modules this factory replaced, so that both run on bit for bit)."""
+        if wp.static(dim == 3):
+            return vec(c[1], c[2], c[3]) * (wv * inv_h)
+        else:
+            return vec(wv * c[1] * inv_h, wv * c[2] * inv_h)
+
+    @func
+    def tail(c: pvec) -> vec:
+        if wp.static(dim == 3):
+            return vec(c[1], c[2], c[3])
+        else:
+            return vec(c[1], c[2])
+
+    @func
+    def area_of(vol: scalar, x: pos) -> scalar:
+        """A particle's area: its volume, or volume / (2 pi r) in axisymmetry (3D: its volume)."""
         if wp.static(axisym):
             return vol / (two_pi * scalar(x[1]))
         return vol
 
     @func
-    def hoop_radius(x: wp.vec2d, h: scalar) -> scalar:
+    def hoop_radius(x: pos, h: scalar) -> scalar:
         """The radius of the hoop strain rate v_r / r and of its conjugate force, floored at AXIS_FLOOR h: a
         particle pushed nearer the axis than that (by contact, or the mirror) would otherwise take a
         hoop rate without bound (v_r / r with v_r != 0 as r -> 0). Lattices start at r >= spacing / 2 =
@@ -220,7 +285,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         return wp.max(scalar(x[1]), scalar(AXIS_FLOOR) * h)
 
     @func
-    def particle_size(vol: scalar, x: wp.vec2d, h: scalar) -> scalar:
+    def particle_size(vol: scalar, x: pos, h: scalar) -> scalar:
         """The side sqrt(A) of a particle's area in the plane (the particle shift's length): its volume, or
         V / (2 pi r) in axisymmetry with r floored at AXIS_FLOOR h as hoop_radius does (a particle on the axis
         would otherwise take an unbounded area)."""
@@ -228,61 +293,170 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             return wp.sqrt(vol / (two_pi * hoop_radius(x, h)))
         return wp.sqrt(vol)
 
-    @func
-    def correction_matrix(tm: mat33, floor: scalar):
-        """(B, clamped): B = T^-1 with T's eigenvalues floored at floor * lambda_max (continuous in T).
+    if dim == 2:
+        @func
+        def correction_matrix(tm: mat33, floor: scalar):
+            """(B, clamped): B = T^-1 with T's eigenvalues floored at floor * lambda_max (continuous in T).
 
-        The exact inverse is taken, without an eigen-decomposition, whenever lambda_min / lambda_max >= floor
-        is certain: lambda_min >= det / M2 (M2 = the sum of the principal 2x2 minors >= lambda_max lambda_mid)
-        and lambda_max <= G (Gershgorin's row bound)."""
-        det = wp.determinant(tm)
-        m2 = (tm[0, 0] * tm[1, 1] - tm[0, 1] * tm[1, 0] + tm[0, 0] * tm[2, 2] - tm[0, 2] * tm[2, 0]
-              + tm[1, 1] * tm[2, 2] - tm[1, 2] * tm[2, 1])
-        g = scalar(0.0)
-        for r in range(3):
-            g = wp.max(g, wp.abs(tm[r, 0]) + wp.abs(tm[r, 1]) + wp.abs(tm[r, 2]))
-        if det > floor * m2 * g:
-            return wp.inverse(tm), False
-        q = mat33()
-        d = vec3()
-        wp.eig3(tm, q, d)
-        lmax = wp.max(wp.max(d[0], d[1]), d[2])
-        lmin = floor * lmax
-        b = mat33()
-        clamped = False
-        for k in range(3):
-            dk = d[k]
-            if dk < lmin:
-                dk = lmin
-                clamped = True
-            col = vec3(q[0, k], q[1, k], q[2, k])
-            b = b + wp.outer(col, col) / dk
-        return b, clamped
+            The exact inverse is taken, without an eigen-decomposition, whenever lambda_min / lambda_max >= floor
+            is certain: lambda_min >= det / M2 (M2 = the sum of the principal 2x2 minors >= lambda_max lambda_mid)
+            and lambda_max <= G (Gershgorin's row bound)."""
+            det = wp.determinant(tm)
+            m2 = (tm[0, 0] * tm[1, 1] - tm[0, 1] * tm[1, 0] + tm[0, 0] * tm[2, 2] - tm[0, 2] * tm[2, 0]
+                  + tm[1, 1] * tm[2, 2] - tm[1, 2] * tm[2, 1])
+            g = scalar(0.0)
+            for r in range(3):
+                g = wp.max(g, wp.abs(tm[r, 0]) + wp.abs(tm[r, 1]) + wp.abs(tm[r, 2]))
+            if det > floor * m2 * g:
+                return wp.inverse(tm), False
+            q = mat33()
+            d = vec3()
+            wp.eig3(tm, q, d)
+            lmax = wp.max(wp.max(d[0], d[1]), d[2])
+            lmin = floor * lmax
+            b = mat33()
+            clamped = False
+            for k in range(3):
+                dk = d[k]
+                if dk < lmin:
+                    dk = lmin
+                    clamped = True
+                col = vec3(q[0, k], q[1, k], q[2, k])
+                b = b + wp.outer(col, col) / dk
+            return b, clamped
+    else:
+        mat44 = bmat_t
+        vec4d = pvec
 
-    @func
-    def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:
-        """(Rxx, Ryy, Rxy): -eps times the tensile part of the in-plane stress sigma = S - p I (its principal
-        values > 0 kept, the others set to 0, in the principal axes rotated back); 0 in pure compression."""
-        sxx = s[0] - p
-        syy = s[1] - p
-        sxy = s[2]
-        c = scalar(0.5) * (sxx + syy)
-        a = scalar(0.5) * (sxx - syy)
-        rad = wp.sqrt(a * a + sxy * sxy)
-        r1 = scalar(0.0)
-        r2 = scalar(0.0)
-        if c + rad > scalar(0.0):
-            r1 = -eps * (c + rad)
-        if c - rad > scalar(0.0):
-            r2 = -eps * (c - rad)
-        # R = (r1 + r2) / 2 I + (r1 - r2) / 2 (n1 n1 - n2 n2), with n1 n1 - n2 n2 = [[a, sxy], [sxy, -a]] / rad
-        k = scalar(0.0)
-        if rad > scalar(0.0):
-            k = (r1 - r2) / (scalar(2.0) * rad)  # |k| <= eps: the clamp is eps-Lipschitz
-        m = scalar(0.5) * (r1 + r2)
-        return vec3(m + k * a, m - k * a, k * sxy)
+        @func
+        def minor3(t: mat44, skip: int) -> scalar:
+            """The principal 3 x 3 minor of t without row and column skip."""
+            m = mat33()
+            rr = int(0)
+            for r in range(4):
+                if r != skip:
+                    cc = int(0)
+                    for c in range(4):
+                        if c != skip:
+                            m[rr, cc] = t[r, c]
+                            cc += 1
+                    rr += 1
+            return wp.determinant(m)
 
-    pair_viscosity = make_pair_viscosity(scalar, func, rel, dw_fn, vec2, wp.vec2d, axisym)
+        @func
+        def correction_matrix(tm: mat44, floor: scalar):
+            """(B, clamped): B = T^-1 with T's eigenvalues floored at floor * lambda_max, the exact inverse whenever
+            lambda_min / lambda_max >= floor is certain (lambda_min >= det / E3, E3 the sum of the principal 3 x 3
+            minors; lambda_max <= G, Gershgorin), else a cyclic Jacobi eigen-decomposition (Warp's eig3 is 3 x 3
+            only; docs/methods.md: 3D)."""
+            det = wp.determinant(tm)
+            e3 = minor3(tm, 0) + minor3(tm, 1) + minor3(tm, 2) + minor3(tm, 3)
+            g = scalar(0.0)
+            for r in range(4):
+                g = wp.max(g, wp.abs(tm[r, 0]) + wp.abs(tm[r, 1]) + wp.abs(tm[r, 2]) + wp.abs(tm[r, 3]))
+            if det > floor * e3 * g:
+                return wp.inverse(tm), False
+            a = tm
+            q = wp.identity(n=4, dtype=scalar)
+            for sweep in range(JACOBI_SWEEPS):
+                for p in range(3):
+                    for r in range(p + 1, 4):
+                        apr = a[p, r]
+                        if apr != scalar(0.0):
+                            theta = (a[r, r] - a[p, p]) / (scalar(2.0) * apr)
+                            t = scalar(1.0) / (wp.abs(theta) + wp.sqrt(theta * theta + scalar(1.0)))
+                            if theta < scalar(0.0):
+                                t = -t
+                            c = scalar(1.0) / wp.sqrt(t * t + scalar(1.0))
+                            s = t * c
+                            rot = wp.identity(n=4, dtype=scalar)
+                            rot[p, p] = c
+                            rot[r, r] = c
+                            rot[p, r] = s
+                            rot[r, p] = -s
+                            a = wp.transpose(rot) * a * rot
+                            q = q * rot
+            lmax = wp.max(wp.max(a[0, 0], a[1, 1]), wp.max(a[2, 2], a[3, 3]))
+            lmin = floor * lmax
+            b = mat44()
+            clamped = False
+            for k in range(4):
+                dk = a[k, k]
+                if dk < lmin:
+                    dk = lmin
+                    clamped = True
+                col = vec4d(q[0, k], q[1, k], q[2, k], q[3, k])
+                b = b + wp.outer(col, col) / dk
+            return b, clamped
+
+    # -- the deviator: its storage, its stress tensor, its update (the Jaumann rate) ---------------------------
+    if dim == 2:
+        @func
+        def stress_tensor(s: vec3, p: scalar) -> matd:
+            """The in-plane stress sigma = S - p I of the stored (Sxx, Syy, Sxy)."""
+            return matd(s[0] - p, s[2], s[2], s[1] - p)
+
+        @func
+        def deviatoric_step(mat: Material, table: wp.array(dtype=vec2), s_old: vec3, lg: matd, dzz: scalar,
+                            dt: scalar, eps_p: scalar, t_i: scalar):
+            """(S^n, d eps_p, the plastic work's stress, the deviatoric stress power S^(n-1/2) : D, |curl v|) of
+            the in-plane deviator (Szz = -(Sxx + Syy) implied) with the out-of-plane or hoop rate dzz."""
+            dxy = scalar(0.5) * (lg[0, 1] + lg[1, 0])
+            spin = scalar(0.5) * (lg[0, 1] - lg[1, 0])
+            s_trial = cm.update_deviator(mat, s_old, lg[0, 0], lg[1, 1], dxy, dzz, spin, dt)
+            rate_eq = cm.equivalent_rate(lg[0, 0], lg[1, 1], dxy, dzz)
+            y = cm.yield_stress(mat, table, eps_p, rate_eq, t_i)
+            rr = cm.radial_return(mat, s_trial, y)
+            s_new = s_trial * rr[0]
+            s_mid = scalar(0.5) * (s_old + s_new)
+            szz_mid = -(s_mid[0] + s_mid[1])
+            power = s_mid[0] * lg[0, 0] + s_mid[1] * lg[1, 1] + szz_mid * dzz + scalar(2.0) * s_mid[2] * dxy
+            return s_new, rr[1], rr[2], power, scalar(2.0) * wp.abs(spin)
+    else:
+        @func
+        def sym(s: vec6) -> mat33:
+            """The deviator (Sxx, Syy, Szz, Sxy, Syz, Sxz) as a symmetric matrix."""
+            return mat33(s[0], s[3], s[5], s[3], s[1], s[4], s[5], s[4], s[2])
+
+        @func
+        def packed(m: mat33) -> vec6:
+            """A symmetric matrix stored (xx, yy, zz, xy, yz, xz), its off-diagonal pairs averaged."""
+            h = scalar(0.5)
+            return vec6(m[0, 0], m[1, 1], m[2, 2], h * (m[0, 1] + m[1, 0]), h * (m[1, 2] + m[2, 1]),
+                        h * (m[0, 2] + m[2, 0]))
+
+        @func
+        def ddot(a: mat33, b: mat33) -> scalar:
+            s = scalar(0.0)
+            for r in range(3):
+                for c in range(3):
+                    s += a[r, c] * b[r, c]
+            return s
+
+        @func
+        def stress_tensor(s: vec6, p: scalar) -> matd:
+            return sym(s) - wp.identity(n=3, dtype=scalar) * p
+
+        @func
+        def deviatoric_step(mat: Material, table: wp.array(dtype=vec2), s_old6: vec6, lg: matd, dzz: scalar,
+                            dt: scalar, eps_p: scalar, t_i: scalar):
+            """deviatoric_step of the full deviator: D = sym L, the Jaumann rate with the spin W = skew L,
+            S' = S + dt (2 G D' + W S - S W), the equivalent rate sqrt(2/3 D':D'), |curl v| = 2 |w|."""
+            dd = scalar(0.5) * (lg + wp.transpose(lg))
+            ww = scalar(0.5) * (lg - wp.transpose(lg))
+            theta = lg[0, 0] + lg[1, 1] + lg[2, 2]
+            s_old = sym(s_old6)
+            d_dev = dd - wp.identity(n=3, dtype=scalar) * (theta / scalar(3.0))
+            s_trial = s_old + (d_dev * (scalar(2.0) * mat.shear_modulus) + ww * s_old - s_old * ww) * dt
+            rate_eq = wp.sqrt(scalar(two_thirds) * ddot(d_dev, d_dev))
+            y = cm.yield_stress(mat, table, eps_p, rate_eq, t_i)
+            rr = cm.return_scale(mat, wp.sqrt(scalar(1.5) * ddot(s_trial, s_trial)), y)
+            s_new = s_trial * rr[0]
+            s_mid = scalar(0.5) * (s_old + s_new)
+            curl = scalar(2.0) * wp.sqrt(ww[0, 1] * ww[0, 1] + ww[0, 2] * ww[0, 2] + ww[1, 2] * ww[1, 2])
+            return packed(s_new), rr[1], rr[2], ddot(s_mid, dd), curl
+
+    pair_viscosity = make_pair_viscosity(scalar, func, rel, dw_fn, vec, pos, axisym)
 
     @kernel
     def shape_strain_stress(
@@ -296,14 +470,14 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         guard: scalar,
         scene: wp.array(dtype=int),
         # Data in:
-        x: wp.array(dtype=wp.vec2d),
-        v: wp.array(dtype=vec2),
+        x: wp.array(dtype=pos),
+        v: wp.array(dtype=vec),
         nbr: wp.array2d(dtype=int),
         count: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         vol: wp.array(dtype=scalar),
         # Data in/out:
-        dev: wp.array(dtype=vec3),
+        dev: wp.array(dtype=dev_t),
         pres: wp.array(dtype=scalar),
         energy: wp.array(dtype=scalar),
         eps_p: wp.array(dtype=scalar),
@@ -314,11 +488,11 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         counters: wp.array(dtype=int),
         mix_v: wp.array(dtype=vec4),
         # Data out:
-        bmat: wp.array(dtype=mat33),
+        bmat: wp.array(dtype=bmat_t),
         sound: wp.array(dtype=scalar),
         av_switch: wp.array(dtype=scalar),
         vol_next: wp.array(dtype=scalar),
-        self_grad: wp.array(dtype=vec2),
+        self_grad: wp.array(dtype=vec),
     ):
         """B at x^n; L from v^(n-1/2); stress, volume, energy to level n; dt candidate.
 
@@ -334,15 +508,15 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         xi = x[i]
         hi = h[i]
         inv_h = scalar(1.0) / hi
-        # moment matrix (self term: p = (1, 0, 0))
-        tm = mat33()
+        # moment matrix (self term: p = (1, 0, ...))
+        tm = bmat_t()
         tm[0, 0] = w_fn(scalar(0.0), hi) * vol[i]
         n = count[i]
         for k in range(n):
             j = nbr[k, i]
             d = rel(x[j], xi)
             wv = w_fn(wp.length(d), hi) * vol[j]
-            pj = vec3(scalar(1.0), d[0] * inv_h, d[1] * inv_h)
+            pj = moments(d * inv_h)
             tm = tm + wp.outer(pj, pj) * wv
         b, clamped = correction_matrix(tm, guard)
         if clamped:
@@ -350,54 +524,34 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         bmat[i] = b
         # velocity gradient L_ab = dv_a/dx_b (v_j - v_i form: exact zero for a constant field)
         vi = v[i]
-        l00 = scalar(0.0)
-        l01 = scalar(0.0)
-        l10 = scalar(0.0)
-        l11 = scalar(0.0)
-        gs0 = scalar(0.0)  # the self gradient grad phi_i(x_i) = -sum_j grad phi_j(x_i), as L's (v_j - v_i) form
-        gs1 = scalar(0.0)
+        lg = matd()
+        gs = vec()  # the self gradient grad phi_i(x_i) = -sum_j grad phi_j(x_i), as L's (v_j - v_i) form
         for k in range(n):
             j = nbr[k, i]
             d = rel(x[j], xi)
             wv = w_fn(wp.length(d), hi) * vol[j]
-            c = b * vec3(scalar(1.0), d[0] * inv_h, d[1] * inv_h)
-            g0 = wv * c[1] * inv_h
-            g1 = wv * c[2] * inv_h
-            dv = v[j] - vi
-            l00 += dv[0] * g0
-            l01 += dv[0] * g1
-            l10 += dv[1] * g0
-            l11 += dv[1] * g1
-            gs0 -= g0
-            gs1 -= g1
-        self_grad[i] = vec2(gs0, gs1)
+            g = grad_part(b * moments(d * inv_h), wv, inv_h)
+            lg = lg + wp.outer(v[j] - vi, g)
+            gs = gs - g
+        self_grad[i] = gs
         # constitutive update over the last position increment dt^(n-1/2)
         dt = scalar(clock[c0 + DT_HALF])
         mat = materials[mat_id[i]]
-        dzz = scalar(0.0)
+        dzz = scalar(0.0)  # the hoop rate (2D's out-of-plane rate: 0 in plane strain)
         if wp.static(axisym):
             dzz = vi[1] / hoop_radius(xi, hi)
-        dxy = scalar(0.5) * (l01 + l10)
-        spin = scalar(0.5) * (l01 - l10)
-        theta = l00 + l11 + dzz
+        theta = lg[0, 0] + lg[1, 1] + dzz
+        if wp.static(dim == 3):
+            theta = lg[0, 0] + lg[1, 1] + lg[2, 2]
         v_old = vol[i]
         v_new = v_old * wp.exp(theta * dt)
         m = mass[i]
         rho_new = m / v_new
         rho_mid = scalar(2.0) * m / (v_old + v_new)
-        s_old = dev[i]
-        s_trial = cm.update_deviator(mat, s_old, l00, l11, dxy, dzz, spin, dt)
-        rate_eq = cm.equivalent_rate(l00, l11, dxy, dzz)
         t_i = scalar(0.0)
         if wp.static(use_temperature):
             t_i = temp[i]
-        y = cm.yield_stress(mat, table, eps_p[i], rate_eq, t_i)
-        rr = cm.radial_return(mat, s_trial, y)
-        s_new = s_trial * rr[0]
-        dep = rr[1]
-        s_mid = scalar(0.5) * (s_old + s_new)
-        szz_mid = -(s_mid[0] + s_mid[1])
-        dev_power = s_mid[0] * l00 + s_mid[1] * l11 + szz_mid * dzz + scalar(2.0) * s_mid[2] * dxy
+        s_new, dep, y_used, dev_power, curl = deviatoric_step(mat, table, dev[i], lg, dzz, dt, eps_p[i], t_i)
         de_dev = dev_power * dt / rho_mid
         p_old = pres[i]
         e_old = energy[i]
@@ -408,7 +562,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             p_new = cm.mix.eos_pressure_stored(mat, rho_new, e_new, mix_v, i)
         else:
             p_new = cm.eos_pressure(mat, rho_new, e_new)
-        dwp = rr[2] * dep / rho_new
+        dwp = y_used * dep / rho_new
         vol_next[i] = v_new
         dev[i] = s_new
         pres[i] = p_new
@@ -424,21 +578,10 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         sound[i] = c_i
         # Balsara-type switch: the viscosity is meant for compression, not for the shear of plastic flow
         floor = scalar(1.0e-4) * c_i * inv_h
-        av_switch[i] = (wp.abs(theta) + floor) / (wp.abs(theta) + scalar(2.0) * wp.abs(spin) + floor)
+        av_switch[i] = (wp.abs(theta) + floor) / (wp.abs(theta) + curl + floor)
         dt_i = wp.float64(hi * inv_h_factor / (c_i + wp.length(vi)))
         if dt_i < clock[c0 + DT_CAND]:
             wp.atomic_min(clock, c0 + DT_CAND, dt_i)
-
-    @kernel
-    def tensile_stress(
-        art_eps: scalar,
-        dev: wp.array(dtype=vec3),
-        pres: wp.array(dtype=scalar),
-        art_r: wp.array(dtype=vec3),
-    ):
-        """Each particle's artificial stress R (artificial_stress) from its stress at level n, for forces."""
-        i = wp.tid()
-        art_r[i] = artificial_stress(dev[i], pres[i], art_eps)
 
     @kernel
     def forces(
@@ -452,23 +595,23 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         clock: wp.array(dtype=wp.float64),
         counters: wp.array(dtype=int),
         # Data in:
-        x: wp.array(dtype=wp.vec2d),
-        v: wp.array(dtype=vec2),
+        x: wp.array(dtype=pos),
+        v: wp.array(dtype=vec),
         vol: wp.array(dtype=scalar),
         vol_next: wp.array(dtype=scalar),
-        dev: wp.array(dtype=vec3),
+        dev: wp.array(dtype=dev_t),
         pres: wp.array(dtype=scalar),
         sound: wp.array(dtype=scalar),
         av_switch: wp.array(dtype=scalar),
-        bmat: wp.array(dtype=mat33),
-        self_grad: wp.array(dtype=vec2),
+        bmat: wp.array(dtype=bmat_t),
+        self_grad: wp.array(dtype=vec),
         nbr: wp.array2d(dtype=int),
         count: wp.array(dtype=int),
         art_r: wp.array(dtype=vec3),
         # Data out:
-        acc: wp.array(dtype=vec2),
+        acc: wp.array(dtype=vec),
         edot: wp.array(dtype=scalar),
-        av_acc: wp.array(dtype=vec2),
+        av_acc: wp.array(dtype=vec),
         art_acc: wp.array(dtype=vec2),
         art_edot: wp.array(dtype=scalar),
     ):
@@ -494,16 +637,11 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         # direct W(0) V_i (B_i e_0) / h for an exact inverse and keeps sum_m F_m = 0 (momentum) and the
         # force conjugate to L also where B is the clamped inverse
         vs_i = vol[i]
-        gs = self_grad[i]
-        g0 = gs[0]
-        g1 = gs[1]
-        fx = -vol_i * ((s_i[0] - p_i) * g0 + s_i[2] * g1)
-        fy = -vol_i * (s_i[2] * g0 + (s_i[1] - p_i) * g1)
-        ax = scalar(0.0)
-        ay = scalar(0.0)
+        f = -vol_i * (stress_tensor(s_i, p_i) * self_grad[i])
+        a = vec()
         heat = scalar(0.0)
         vi = v[i]
-        if wp.static(art_stress):  # the artificial stress of i and its sums (this variant only)
+        if wp.static(art_stress):  # the artificial stress of i and its sums (this variant only; 2D)
             rs_i = art_r[i]
             b_i = bmat[i]
             inv_hi = scalar(1.0) / hi
@@ -519,26 +657,22 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             hj = h[j]
             inv_hj = scalar(1.0) / hj
             vol_j = vol_next[j]
-            c = bmat[j] * vec3(scalar(1.0), d[0] * inv_hj, d[1] * inv_hj)
-            wv = w_fn(r, hj) * vs_i * inv_hj
-            g0 = wv * c[1]
-            g1 = wv * c[2]
-            s_j = dev[j]
-            p_j = pres[j]
-            fx -= vol_j * ((s_j[0] - p_j) * g0 + s_j[2] * g1)
-            fy -= vol_j * (s_j[2] * g0 + (s_j[1] - p_j) * g1)
+            c = bmat[j] * moments(d * inv_hj)
+            g = tail(c) * (w_fn(r, hj) * vs_i * inv_hj)  # grad phi_i(x_j) (with the weight V_i of B_j)
+            f = f - vol_j * (stress_tensor(dev[j], pres[j]) * g)
             # pairwise artificial viscosity (approach only)
-            g = pair_viscosity(i, j, x, v, mass, h, vol_next, sound, av_switch, av_linear, av_quadratic)
-            ax -= g * d[0]
-            ay -= g * d[1]
-            heat += scalar(0.5) * g * wp.dot(vi - v[j], d)
+            gv = pair_viscosity(i, j, x, v, mass, h, vol_next, sound, av_switch, av_linear, av_quadratic)
+            a = a - gv * d
+            heat += scalar(0.5) * gv * wp.dot(vi - v[j], d)
             if wp.static(art_stress):
-                # f_ij^n (V_i R_i . grad phi_j(x_i) - V_j R_j . grad phi_i(x_j)): grad phi_i(x_j) is (g0, g1);
-                # grad phi_j(x_i) is built from B_i as shape_strain_stress builds it (bit for bit the (g0, g1)
+                # f_ij^n (V_i R_i . grad phi_j(x_i) - V_j R_j . grad phi_i(x_j)): grad phi_i(x_j) is g;
+                # grad phi_j(x_i) is built from B_i as shape_strain_stress builds it (bit for bit the g
                 # of the pair seen from j), so the pair's two forces cancel. A pair with R_i = R_j = 0 (both
                 # in compression) adds exactly 0 and is skipped.
                 rs_j = art_r[j]
                 if on_i or wp.abs(rs_j[0]) + wp.abs(rs_j[1]) + wp.abs(rs_j[2]) > scalar(0.0):
+                    g0 = g[0]
+                    g1 = g[1]
                     w_ri = w_fn(r, hi)
                     hb = scalar(0.5) * (hi + hj)
                     w_rb = w_ri
@@ -559,63 +693,101 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                     dvij = vi - v[j]
                     work -= scalar(0.5) * (fqx * dvij[0] + fqy * dvij[1])
         if wp.static(art_stress):
-            fx += qx
-            fy += qy
+            f = f + vec2(qx, qy)
             art_acc[i] = vec2(qx / m_i, qy / m_i)
             art_edot[i] = work / m_i
-        if wp.static(axisym):
+        if wp.static(axisym):  # the hoop stress' force (radial)
             stt = -(s_i[0] + s_i[1]) - p_i
-            fy -= vol_i * stt / hoop_radius(xi, hi)
-        acc[i] = vec2(fx / m_i + ax, fy / m_i + ay)
+            f = f - vec2(scalar(0.0), vol_i * stt / hoop_radius(xi, hi))
+        acc[i] = f / m_i + a
         edot[i] = heat
-        av_acc[i] = vec2(ax, ay)
+        av_acc[i] = a
 
-    @kernel
-    def shift_positions(
-        # Model:
-        mass: wp.array(dtype=scalar),
-        h: wp.array(dtype=scalar),
-        coef: scalar,
-        scene: wp.array(dtype=int),
-        clock: wp.array(dtype=wp.float64),
-        counters: wp.array(dtype=int),
-        # Data in:
-        x: wp.array(dtype=wp.vec2d),
-        sound: wp.array(dtype=scalar),
-        vol: wp.array(dtype=scalar),
-        nbr: wp.array2d(dtype=int),
-        count: wp.array(dtype=int),
-        # Data out:
-        shift_dx: wp.array(dtype=vec2),
-    ):
-        """The particle shift of this step (shift variant; see the module docstring) at x^n, after choose_dt:
-        dx_i = (1 / m_i) sum_j s_ij e_ij, s_ij = coef c_ij dt^(n+1/2) mu_ij (1 - r / (SHIFT_REACH d_ij))^2,
-        d_ij = (sqrt(A_i) + sqrt(A_j)) / 2 from the areas A at level n (vol: vol_next); integrate adds it to
-        the drift."""
-        i = wp.tid()
-        s = scene_of(scene, i)
-        if held(clock, counters, s):
-            shift_dx[i] = vec2()
-            return
-        dt = scalar(clock[s * N_CLOCK + DT_NEXT])
-        xi = x[i]
-        m_i = mass[i]
-        c_i = sound[i]
-        size_i = particle_size(vol[i], xi, h[i])
-        sx = scalar(0.0)
-        sy = scalar(0.0)
-        for k in range(count[i]):
-            j = nbr[k, i]
-            d = rel(xi, x[j])
-            r = wp.length(d)
-            reach = scalar(SHIFT_REACH) * scalar(0.5) * (size_i + particle_size(vol[j], x[j], h[j]))
-            if r < reach and r > scalar(0.0):
-                q = scalar(1.0) - r / reach
-                m_j = mass[j]
-                sij = coef * scalar(0.5) * (c_i + sound[j]) * dt * q * q * (m_i * m_j / (m_i + m_j))
-                sx += sij * d[0] / r
-                sy += sij * d[1] / r
-        shift_dx[i] = vec2(sx / m_i, sy / m_i)
+    # -- the 2D-only terms: the artificial stress and the particle shift (scene.py refuses them in 3D) ----
+    artificial_stress = tensile_stress = shift_positions = None
+    if dim == 2:
+        @func
+        def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:
+            """(Rxx, Ryy, Rxy): -eps times the tensile part of the in-plane stress sigma = S - p I (its principal
+            values > 0 kept, the others set to 0, in the principal axes rotated back); 0 in pure compression."""
+            sxx = s[0] - p
+            syy = s[1] - p
+            sxy = s[2]
+            c = scalar(0.5) * (sxx + syy)
+            a = scalar(0.5) * (sxx - syy)
+            rad = wp.sqrt(a * a + sxy * sxy)
+            r1 = scalar(0.0)
+            r2 = scalar(0.0)
+            if c + rad > scalar(0.0):
+                r1 = -eps * (c + rad)
+            if c - rad > scalar(0.0):
+                r2 = -eps * (c - rad)
+            # R = (r1 + r2) / 2 I + (r1 - r2) / 2 (n1 n1 - n2 n2), with n1 n1 - n2 n2 = [[a, sxy], [sxy, -a]] / rad
+            k = scalar(0.0)
+            if rad > scalar(0.0):
+                k = (r1 - r2) / (scalar(2.0) * rad)  # |k| <= eps: the clamp is eps-Lipschitz
+            m = scalar(0.5) * (r1 + r2)
+            return vec3(m + k * a, m - k * a, k * sxy)
+
+        @kernel
+        def tensile_stress(
+            art_eps: scalar,
+            dev: wp.array(dtype=vec3),
+            pres: wp.array(dtype=scalar),
+            art_r: wp.array(dtype=vec3),
+        ):
+            """Each particle's artificial stress R (artificial_stress) from its stress at level n, for forces."""
+            i = wp.tid()
+            art_r[i] = artificial_stress(dev[i], pres[i], art_eps)
+
+
+        @kernel
+        def shift_positions(
+            # Model:
+            mass: wp.array(dtype=scalar),
+            h: wp.array(dtype=scalar),
+            coef: scalar,
+            scene: wp.array(dtype=int),
+            clock: wp.array(dtype=wp.float64),
+            counters: wp.array(dtype=int),
+            # Data in:
+            x: wp.array(dtype=wp.vec2d),
+            sound: wp.array(dtype=scalar),
+            vol: wp.array(dtype=scalar),
+            nbr: wp.array2d(dtype=int),
+            count: wp.array(dtype=int),
+            # Data out:
+            shift_dx: wp.array(dtype=vec2),
+        ):
+            """The particle shift of this step (shift variant; see the module docstring) at x^n, after choose_dt:
+            dx_i = (1 / m_i) sum_j s_ij e_ij, s_ij = coef c_ij dt^(n+1/2) mu_ij (1 - r / (SHIFT_REACH d_ij))^2,
+            d_ij = (sqrt(A_i) + sqrt(A_j)) / 2 from the areas A at level n (vol: vol_next); integrate adds it to
+            the drift."""
+            i = wp.tid()
+            s = scene_of(scene, i)
+            if held(clock, counters, s):
+                shift_dx[i] = vec2()
+                return
+            dt = scalar(clock[s * N_CLOCK + DT_NEXT])
+            xi = x[i]
+            m_i = mass[i]
+            c_i = sound[i]
+            size_i = particle_size(vol[i], xi, h[i])
+            sx = scalar(0.0)
+            sy = scalar(0.0)
+            for k in range(count[i]):
+                j = nbr[k, i]
+                d = rel(xi, x[j])
+                r = wp.length(d)
+                reach = scalar(SHIFT_REACH) * scalar(0.5) * (size_i + particle_size(vol[j], x[j], h[j]))
+                if r < reach and r > scalar(0.0):
+                    q = scalar(1.0) - r / reach
+                    m_j = mass[j]
+                    sij = coef * scalar(0.5) * (c_i + sound[j]) * dt * q * q * (m_i * m_j / (m_i + m_j))
+                    sx += sij * d[0] / r
+                    sy += sij * d[1] / r
+            shift_dx[i] = vec2(sx / m_i, sy / m_i)
+
 
     @kernel
     def integrate(
@@ -624,18 +796,18 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         mat_id: wp.array(dtype=int),
         mass: wp.array(dtype=scalar),
         half_spacing: wp.array(dtype=scalar),
-        wall_point: wp.array(dtype=wp.vec2d),
-        wall_normal: wp.array(dtype=wp.vec2d),
+        wall_point: wp.array(dtype=pos),
+        wall_normal: wp.array(dtype=pos),
         wall_mu: wp.array(dtype=wp.float64),
-        gravity: vec2,
+        gravity: vec,
         scene: wp.array(dtype=int),
         clock: wp.array(dtype=wp.float64),
         hold: wp.array(dtype=int),  # 1: the velocity is held at hold_v (a "fixed" boundary); empty: none
-        hold_v: wp.array(dtype=vec2),
+        hold_v: wp.array(dtype=vec),
         # Data in:
-        acc: wp.array(dtype=vec2),
+        acc: wp.array(dtype=vec),
         edot: wp.array(dtype=scalar),
-        av_acc: wp.array(dtype=vec2),
+        av_acc: wp.array(dtype=vec),
         art_acc: wp.array(dtype=vec2),
         art_edot: wp.array(dtype=scalar),
         vol_next: wp.array(dtype=scalar),
@@ -643,13 +815,13 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         meff: wp.array(dtype=scalar),
         # Data in/out:
         vol: wp.array(dtype=scalar),
-        x: wp.array(dtype=wp.vec2d),
-        v: wp.array(dtype=vec2),
+        x: wp.array(dtype=pos),
+        v: wp.array(dtype=vec),
         energy: wp.array(dtype=scalar),
         temp: wp.array(dtype=scalar),
         peak_t: wp.array(dtype=scalar),
-        impulse: wp.array(dtype=vec2),
-        hold_impulse: wp.array(dtype=wp.vec2d),
+        impulse: wp.array(dtype=vec),
+        hold_impulse: wp.array(dtype=pos),
         hold_work: wp.array(dtype=wp.float64),
         counters: wp.array(dtype=int),
     ):
@@ -687,7 +859,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         a_c = ai  # the acceleration of the time-centring; a held particle has none (it stays at hold_v)
         if hold.shape[0] > 0:
             if hold[i] != 0:
-                a_c = vec2()
+                a_c = vec()
         de = (edot[i] - scalar(0.5) * wp.dot(av_acc[i], a_c) * kick) * kick
         if wp.static(art_stress):
             # the artificial stress' work at the time-centred velocity, the same way; internal energy, not heat
@@ -702,11 +874,9 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         if hold.shape[0] > 0:
             if hold[i] != 0:
                 vh = hold_v[i]
-                hold_velocity(wp.vec2d(wp.float64(vh[0]), wp.float64(vh[1])),
-                              wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])), wp.float64(mass[i]), hold_impulse,
-                              hold_work, i)
+                hold_velocity(to64(vh), to64(vi), wp.float64(mass[i]), hold_impulse, hold_work, i)
                 vi = vh
-        xi = x[i] + wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])) * dt_new
+        xi = x[i] + to64(vi) * dt_new
         if wp.static(shift):  # a displacement without a velocity: momentum and energy are not touched
             sh = shift_dx[i]
             xi = xi + wp.vec2d(wp.float64(sh[0]), wp.float64(sh[1]))
@@ -717,10 +887,9 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                 vi = vec2(vi[0], -vi[1])
         if wall_point.shape[0] > 0:
             n_walls = wall_point.shape[0] // (clock.shape[0] // N_CLOCK)
-            xw, vw, q = rigid_walls(xi, wp.vec2d(wp.float64(vi[0]), wp.float64(vi[1])),
-                                    wp.float64(half_spacing[i]), wall_point, wall_normal, wall_mu, dt_new,
-                                    s * n_walls, n_walls)
-            v_wall = vec2(scalar(vw[0]), scalar(vw[1]))
+            xw, vw, q = rigid_walls(xi, to64(vi), wp.float64(half_spacing[i]), wall_point, wall_normal, wall_mu,
+                                    dt_new, s * n_walls, n_walls)
+            v_wall = from64(vw)
             impulse[i] = impulse[i] + (v_wall - vi) * inertia  # normal and friction impulse
             xi = xw
             vi = v_wall
@@ -747,18 +916,19 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
     @kernel
     def effective_mass(
         h: wp.array(dtype=scalar),
-        x: wp.array(dtype=wp.vec2d),
+        x: wp.array(dtype=pos),
         vol: wp.array(dtype=scalar),
         mass: wp.array(dtype=scalar),
-        bmat: wp.array(dtype=mat33),
+        bmat: wp.array(dtype=bmat_t),
         nbr: wp.array2d(dtype=int),
         count: wp.array(dtype=int),
         meff: wp.array(dtype=scalar),
         shepard: wp.array(dtype=scalar),
     ):
         """M_m = rho_m sum_n V_n phi_m(x_n) (eq. 1.30), gathered over n; and, when shepard is not empty, the
-        Shepard sum S_m = sum_n W(x_m - x_n, h_m) A_n (A the particle's area): 1 inside a body on a regular
-        lattice, below it where the support is cut by a free or contact surface (where M_m != rho_m V_m)."""
+        Shepard sum S_m = sum_n W(x_m - x_n, h_m) A_n (A the particle's area; its volume in 3D): 1 inside a body
+        on a regular lattice, below it where the support is cut by a free or contact surface (where M_m !=
+        rho_m V_m)."""
         i = wp.tid()
         xi = x[i]
         vol_i = vol[i]
@@ -770,13 +940,20 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             j = nbr[k, i]
             d = rel(xi, x[j])
             hj = h[j]
-            c = bmat[j] * vec3(scalar(1.0), d[0] / hj, d[1] / hj)
+            c = bmat[j] * moments(d / hj)
             r = wp.length(d)
             s += vol[j] * w_fn(r, hj) * vol_i * c[0]
             sh += w_fn(r, hi) * area_of(vol[j], x[j])
         meff[i] = mass[i] / vol_i * s
         if shepard.shape[0] > 0:
             shepard[i] = sh
+
+    @func
+    def splat64(a: wp.float64) -> pos:  # (wp.vec3d by name: a closure's position type does not construct)
+        if wp.static(dim == 3):
+            return wp.vec3d(a, a, a)
+        else:
+            return wp.vec2d(a, a)
 
     @kernel
     def body_totals(
@@ -786,8 +963,8 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         body_t0: wp.array(dtype=wp.float64),
         mass: wp.array(dtype=scalar),
         half_spacing: wp.array(dtype=scalar),
-        x: wp.array(dtype=wp.vec2d),
-        v: wp.array(dtype=vec2),
+        x: wp.array(dtype=pos),
+        v: wp.array(dtype=vec),
         energy: wp.array(dtype=scalar),
         eps_p: wp.array(dtype=scalar),
         w_plastic: wp.array(dtype=scalar),
@@ -795,7 +972,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         peak_p: wp.array(dtype=scalar),
         peak_t: wp.array(dtype=scalar),
         meff: wp.array(dtype=scalar),
-        impulse: wp.array(dtype=vec2),
+        impulse: wp.array(dtype=vec),
         order: wp.array(dtype=int),
         block_lo: wp.array(dtype=int),
         block_hi: wp.array(dtype=int),
@@ -803,22 +980,25 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
     ):
         """Per-body sums and extrema (float64 accumulators; history and summary only): block r of the
         particles, in order, into rows[r] (stages/clock.TotalsPlan). Mass, momentum, kinetic energy and mass
-        moments with the particles' inertia (the effective mass in the eff_inertia variant)."""
+        moments with the particles' inertia (the effective mass in the eff_inertia variant); 3D: the z
+        components in TOT_*Z."""
         r = wp.tid()
         clear_row(rows, r)
         for q in range(block_lo[r], block_hi[r]):
             i = order[q]
             b = body[i]
             m = wp.float64(mass[i])
-            hs = wp.vec2d(wp.float64(half_spacing[i]), wp.float64(half_spacing[i]))
-            j = wp.vec2d()
+            hs = splat64(wp.float64(half_spacing[i]))
+            j = splat64(wp.float64(0.0))
             if impulse.shape[0] > 0:
-                j = wp.vec2d(wp.float64(impulse[i][0]), wp.float64(impulse[i][1]))
+                j = to64(impulse[i])
             m_in = m  # the inertia: the carried mass, or the effective one in the eff_inertia variant
             if wp.static(eff_inertia):
                 m_in = wp.float64(meff[i])
-            add_motion(rows, r, m_in, wp.float64(meff[i]), wp.vec2d(wp.float64(v[i][0]), wp.float64(v[i][1])),
-                       x[i], x[i] - hs, x[i] + hs, j)
+            if wp.static(dim == 3):
+                add_motion3(rows, r, m_in, wp.float64(meff[i]), to64(v[i]), x[i], x[i] - hs, x[i] + hs, j)
+            else:
+                add_motion(rows, r, m_in, wp.float64(meff[i]), to64(v[i]), x[i], x[i] - hs, x[i] + hs, j)
             add_material(rows, r, m, wp.float64(energy[i]), wp.float64(w_plastic[i]), wp.float64(eps_p[i]),
                          wp.float64(peak_p[i]))
             if wp.static(use_temperature):
@@ -835,13 +1015,14 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             module=module,
             cm=cm,
             Material=Material,
-            dim=2,
-            vel=vec2,  # the state's types by role (state.build_particles; kernels/sph3d.py has its own)
-            pos=wp.vec2d,
-            dev_t=vec3,
-            bmat_t=mat33,
+            dim=dim,
+            vel=vec,  # the state's types by role (state.build_particles)
+            pos=pos,
+            dev_t=dev_t,
+            bmat_t=bmat_t,
             vec2=vec2,
             vec3=vec3,
+            vec6=vec6,
             mat33=mat33,
             shape_strain_stress=shape_strain_stress,
             forces=forces,
@@ -852,5 +1033,6 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             body_totals=body_totals,
             kernel_w=w_fn,
             artificial_stress=artificial_stress,
+            correction_matrix=correction_matrix,
         ),
     )

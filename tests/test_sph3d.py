@@ -1,4 +1,4 @@
-"""Corrected SPH in 3D ([scene] geometry = "3d", kernels/sph3d.py): consistency of the corrected gradient at
+"""Corrected SPH in 3D ([scene] geometry = "3d", kernels/sph.py build_sph(dim=3)): consistency of the corrected gradient at
 surface and corner particles, momentum to round-off, the elastic stress update and free vibration against the
 analytic answers, the refusals of what 3D does not do yet, and (slow) the steel Taylor bar against axisymmetry.
 
@@ -334,16 +334,21 @@ def test_a_2d_scene_builds_no_3d_kernel_and_a_3d_block_only_its_own(device, monk
     def refuse(*a, **k):
         raise AssertionError("a 3D factory was called for a 2D scene")
 
+    real = solver_mod.ks.build_sph
+
+    def build_2d(*a, dim=2, **k):
+        return refuse() if dim == 3 else real(*a, dim=dim, **k)
+
     with monkeypatch.context() as m:
-        m.setattr(solver_mod.ks3, "build_sph3d", refuse)
+        m.setattr(solver_mod.ks, "build_sph", build_2d)
         m.setattr(sym_stage, "build_symmetry3", refuse)
         s2 = Solver(block_scene(), device=device)
-        assert s2.K.dim == 2 and "sph3d" not in s2.K.module
+        assert s2.K.dim == 2 and "_3d_" not in s2.K.module
     s = Solver(box3(), device=device)
     assert [st.name for st in s.stages] == ["sph_neighbours", "sph_strain_stress", "sph_forces", "choose_dt",
                                            "sph_integrate", "commit_dt"]
     assert launched(s) == ["shape_strain_stress", "forces", "choose_dt", "integrate", "commit_dt"]
-    assert s.K.module.startswith("warp_impact_sph3d_") and s.p.temp.shape[0] == 0 and s.p.impulse.shape[0] == 0
+    assert s.K.module.startswith("warp_impact_sph_f64_3d_") and s.p.temp.shape[0] == 0 and s.p.impulse.shape[0] == 0
 
 
 def test_a_3d_run_writes_3d_frames_and_summary(tmp_path):

@@ -31,7 +31,7 @@ class Features:
     shift: bool = False  # SPH particle shift ([numerics] particle_shift > 0 and an SPH body)
     eff_inertia: bool = False  # SPH inertia = the effective masses ([numerics] sph_inertia = "effective")
     symmetry: tuple = ()  # symmetry lines (Boundary entries; at most one): mirror particles, sliding nodes
-    dim: int = 2  # 3: geometry = "3d" (kernels/sph3d.py; symmetry: up to three planes)
+    dim: int = 2  # 3: geometry = "3d" (kernels/sph.py build_sph(dim=3); symmetry: up to three planes)
 
 
 def features(scene) -> Features:

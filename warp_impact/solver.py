@@ -32,7 +32,6 @@ from . import stages
 from . import state as st
 from .contact import ContactSet
 from .kernels import sph as ks
-from .kernels import sph3d as ks3
 from .kernels import wilkins as kw
 from .conduction import ConductionStage, apply_initial_temperatures
 from .kernels.constitutive import MIX_ITER_MAX, MIX_MAX_ITER, MIX_NONCONVERGED, N_MIX_STATS
@@ -84,11 +83,9 @@ class Solver:
         self.mesh_params = (stages.wilkins.MeshParams.from_numerics(nu, f.scalar, scene.scene.gravity)
                             if f.wilkins else None)
         with wp.ScopedDevice(self.device):
-            if f.sph and f.dim == 3:  # geometry = "3d" (scene.py refuses what these kernels do not do)
-                self.K = ks3.build_sph3d(f.scalar, f.use_temperature, f.heating)
-            elif f.sph:
+            if f.sph:  # geometry = "3d": dim = 3 (scene.py refuses what those kernels do not do)
                 self.K = ks.build_sph(f.scalar, f.axisymmetric, f.use_temperature, f.heating, f.mixture,
-                                      f.art_stress, f.shift, f.eff_inertia)
+                                      f.art_stress, f.shift, f.eff_inertia, dim=f.dim)
             if f.sph:
                 self.p = st.build_particles(scene, self.K, f.scalar, self.device, f.use_temperature, f.heating,
                                             f.walls, f.strength, index, contact=f.contact, body_scene=body_scene,

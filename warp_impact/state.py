@@ -192,7 +192,7 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
     art_stress: the artificial stress' work arrays (None without it); shift: the particle shift's array (None
     without it)."""
     axisym = scene.scene.geometry == "axisymmetric"
-    dim = K.dim  # 3: geometry = "3d" (kernels/sph3d.py: vec3d positions, 6-component deviators, 4 x 4 B)
+    dim = K.dim  # 3: geometry = "3d" (kernels/sph.py build_sph(dim=3): vec3d positions, 6-component deviators, 4 x 4 B)
     h_factor = scene.numerics.smoothing_length
     mats, table, mat_ids = material_table(scene, K.Material, K.vec2, device, strength_on)
     xs, vols, areas, hs, bids, mids, vels, temps, rho0 = [], [], [], [], [], [], [], [], []
@@ -251,8 +251,8 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
     return Particles(
         wall_temp=wall_t, wall_h=wall_h, wall_heat=zeros(wp.float64, n if wall_t.shape[0] else 0),
         hold=arr(hv[0], int) if hv is not None else zeros(int, 0),
-        hold_v=arr(hv[1].astype(f), K.vec2) if hv is not None else zeros(K.vec2, 0),
-        hold_impulse=zeros(wp.vec2d, n if hv is not None else 0),
+        hold_v=arr(hv[1].astype(f), K.vel) if hv is not None else zeros(K.vel, 0),
+        hold_impulse=zeros(K.pos, n if hv is not None else 0),
         hold_work=zeros(wp.float64, n if hv is not None else 0),
         mix_v=arr(component_volumes(scene, mat_counts).astype(f), wp.types.vector(MAX_COMPONENTS, scalar)),
         n=n,
