@@ -180,6 +180,54 @@ def make_pair_viscosity(scalar, func, rel, dw_fn, vec, pos, axisym: bool):
     return pair_viscosity
 
 
+def dim_helpers(scalar, func, dim: int):
+    """The position and vector conversions of a module of dimension dim (kernels/sph.py, kernels/thermal.py):
+    rel(a, b) = a - b in the working precision, to64 / from64 between it and the float64 positions,
+    moments(e) = (1, e) and tail(c) = c without its first component (p and B p of the corrected gradient)."""
+    vec = wp.types.vector(dim, scalar)
+    pos = wp.vec2d if dim == 2 else wp.vec3d
+    pvec = wp.types.vector(dim + 1, scalar)
+
+    @func
+    def rel(a: pos, b: pos) -> vec:
+        d = a - b
+        if wp.static(dim == 3):
+            return vec(scalar(d[0]), scalar(d[1]), scalar(d[2]))
+        else:
+            return vec(scalar(d[0]), scalar(d[1]))
+
+    @func
+    def to64(a: vec) -> pos:
+        if wp.static(dim == 3):
+            return wp.vec3d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]))
+        else:
+            return wp.vec2d(wp.float64(a[0]), wp.float64(a[1]))
+
+    @func
+    def from64(a: pos) -> vec:
+        if wp.static(dim == 3):
+            return vec(scalar(a[0]), scalar(a[1]), scalar(a[2]))
+        else:
+            return vec(scalar(a[0]), scalar(a[1]))
+
+    @func
+    def moments(e: vec) -> pvec:
+        """p = (1, e): e the relative position over h."""
+        if wp.static(dim == 3):
+            return pvec(scalar(1.0), e[0], e[1], e[2])
+        else:
+            return pvec(scalar(1.0), e[0], e[1])
+
+    @func
+    def tail(c: pvec) -> vec:
+        if wp.static(dim == 3):
+            return vec(c[1], c[2], c[3])
+        else:
+            return vec(c[1], c[2])
+
+    return rel, to64, from64, moments, tail
+
+
 JACOBI_SWEEPS = 8  # sweeps of the 4 x 4 Jacobi eigen-solver of the 3D guard (a fixed count; docs/methods.md: 3D)
 
 
@@ -223,35 +271,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
     two_pi = scalar(2.0 * math.pi)
     two_thirds = 2.0 / 3.0  # closure floats keep full precision (inline literal expressions are float32)
 
-    @func
-    def rel(a: pos, b: pos) -> vec:
-        d = a - b
-        if wp.static(dim == 3):
-            return vec(scalar(d[0]), scalar(d[1]), scalar(d[2]))
-        else:
-            return vec(scalar(d[0]), scalar(d[1]))
-
-    @func
-    def to64(a: vec) -> pos:
-        if wp.static(dim == 3):
-            return wp.vec3d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]))
-        else:
-            return wp.vec2d(wp.float64(a[0]), wp.float64(a[1]))
-
-    @func
-    def from64(a: pos) -> vec:
-        if wp.static(dim == 3):
-            return vec(scalar(a[0]), scalar(a[1]), scalar(a[2]))
-        else:
-            return vec(scalar(a[0]), scalar(a[1]))
-
-    @func
-    def moments(e: vec) -> pvec:
-        """p = (1, e): e the relative position over h."""
-        if wp.static(dim == 3):
-            return pvec(scalar(1.0), e[0], e[1], e[2])
-        else:
-            return pvec(scalar(1.0), e[0], e[1])
+    rel, to64, from64, moments, tail = dim_helpers(scalar, func, dim)
 
     @func
     def grad_part(c: pvec, wv: scalar, inv_h: scalar) -> vec:
@@ -261,13 +281,6 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             return vec(c[1], c[2], c[3]) * (wv * inv_h)
         else:
             return vec(wv * c[1] * inv_h, wv * c[2] * inv_h)
-
-    @func
-    def tail(c: pvec) -> vec:
-        if wp.static(dim == 3):
-            return vec(c[1], c[2], c[3])
-        else:
-            return vec(c[1], c[2])
 
     @func
     def area_of(vol: scalar, x: pos) -> scalar:

@@ -239,7 +239,8 @@ def test_what_3d_does_not_do_is_refused(override, key):
 
 
 def test_refusals_name_the_key():
-    """Contact between bodies, conduction, fixed boundaries, initial regions and batches are refused with the
+    """Contact between bodies, anisotropic conduction, wall heat exchange, symmetry with conduction, fixed
+    boundaries, initial regions and batches are refused with the
     file and key (SceneError), not at run time; a box needs geometry = "3d"."""
     from warp_impact import batch
 
@@ -248,8 +249,18 @@ def test_refusals_name_the_key():
               'shape = { type = "sphere", center = [5e-3, 0.0, 0.0], radius = 1e-3 }\nspacing = 0.25e-3\n')
     with pytest.raises(SceneError, match=r'\[physics\]: key "contact".*not available with geometry = "3d" yet'):
         box3(contact="auto", extra=second)
-    with pytest.raises(SceneError, match='key "thermal.conductivity"'):
-        box3(overrides=["physics.thermal=true", 'material.steel.thermal={specific_heat=477.0, conductivity=50.0}'])
+    conducting = ["physics.thermal=true", 'material.steel.thermal={specific_heat=477.0, conductivity=50.0}']
+    assert box3(overrides=conducting).materials[0].thermal.conductivity == 50.0  # conduction runs in 3D
+    with pytest.raises(SceneError, match='key "thermal.conductivity"'):  # an anisotropic one does not
+        box3(overrides=["physics.thermal=true",
+                        'material.steel.thermal={specific_heat=477.0, conductivity=[50.0, 0.0, 50.0]}'])
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] #0: key "temperature"'):
+        box3(contact="auto", overrides=conducting,
+             extra='\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n'
+                   'temperature = 300.0\nconductance = 1e5\n')
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] #0: key "type"'):
+        box3(overrides=conducting,
+             extra='\n[[boundary]]\ntype = "symmetry"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n')
     with pytest.raises(SceneError, match='key "type"'):
         box3(extra='\n[[boundary]]\ntype = "fixed"\nbody = "block"\nvelocity = [0.0, 0.0, 0.0]\n'
                    'region = { type = "rectangle", origin = [0.0, 0.0, 0.0], size = [1.0, 1.0, 1.0] }\n')

@@ -121,8 +121,8 @@ class ConductionStage:
     """Builds the arrays once and launches the stage; the fixed-temperature elements start at their value."""
 
     def __init__(self, scene, scalar, axisym: bool, device: str, particles, mesh, body_index: dict, contact=None,
-                 n_scenes: int = 1):
-        self.KT = kt.build_thermal(scalar, axisym)
+                 n_scenes: int = 1, dim: int = 2):
+        self.KT = kt.build_thermal(scalar, axisym, dim)
         # heat crosses contacts: what conduction reads of the contact stage (contact.py: ContactHeatLinks)
         self.c = contact.heat_links() if contact is not None else None
         self.n_max = int(scene.numerics.conduction_substeps)
@@ -171,7 +171,7 @@ class ConductionStage:
             props=wp.array(props, dtype=self.KT.vec2, device=device),
             kten=wp.array(kten, dtype=self.KT.vec3, device=device),
             th_clock=wp.array(th.ravel(), dtype=wp.float64, device=device),
-            flux=zeros(self.KT.vec2, n_p), self_term=zeros(scalar, n_p), grad=zeros(self.KT.vec2, n_p),
+            flux=zeros(self.KT.vel, n_p), self_term=zeros(scalar, n_p), grad=zeros(self.KT.vel, n_p),
             t_prev=zeros(scalar, n_p), p_fixed=p_fixed,
             corner_nbr=nbr, corner_opp=opp,
             corner_g=zeros(scalar, k), corner_w=zeros(self.KT.vec2, k), cell_lsq=zeros(self.KT.mat22, n_c),
@@ -179,7 +179,7 @@ class ConductionStage:
             cell_active=zeros(int, n_c if mesh is not None and mesh.cell_level.shape[0] else 0),
             **{k: zeros(self.KT.vec2 if k.startswith("pair") else scalar, self.c.n if self.c else 0)
                for k in ("pair_g", "point_g", "pair_q", "point_q")},
-            facet=zeros(self.KT.vec2, n_p if self.c else 0))
+            facet=zeros(self.KT.vel, n_p if self.c else 0))
         self.p, self.m = particles, mesh
         self._none = {"mat_id": zeros(int, 0), "x": zeros(wp.vec2d, 0),
                       **{k: zeros(scalar, 0) for k in ("vol_next", "half_spacing", "temp")}}

@@ -1759,15 +1759,21 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
         with _at(source, f'[[material]] "{name}"'):
             if m.mixture is not None:
                 raise _Bad(f"a pure material (mixtures are {NOT_3D})", kind="text", path=("mixture",))
-            if conduction and conductivity_scalar(m.thermal) > 0:
-                raise _Bad(f'0, or [physics] thermal = false (heat conduction is {NOT_3D}; plastic and viscous heating '
-                           "without conduction is available)", kind="text", path=("thermal", "conductivity"))
+            if conduction and conductivity_tensor(m.thermal) is not None:
+                raise _Bad(f"a scalar (anisotropic conductivities are {NOT_3D})", list(m.thermal.conductivity),
+                           path=("thermal", "conductivity"))
     for i, b in enumerate(boundaries):
         with _at(source, _label("boundary", {"name": b.name}, i)):
             if b.type == "fixed":
                 raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
+            if b.type == "rigid_wall" and b.temperature is not None:
+                raise _Bad(f"no temperature (a wall's heat exchange is {NOT_3D})", b.temperature,
+                           path=("temperature",))
+            if b.type == "symmetry" and conduction:
+                raise _Bad("no symmetry plane with heat conduction (the mirror particles do not enter the conduction "
+                           "sums yet; as in 2D)", kind="text", path=("type",))
     if contacts:
         with _at(source, _label("contact", {}, 0)):
             raise _Bad(f"no [[contact]] (contact between bodies is {NOT_3D})", kind="text", path=("bodies",))

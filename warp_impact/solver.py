@@ -103,7 +103,7 @@ class Solver:
             self.conduction = None
             if f.conduction:
                 self.conduction = ConductionStage(scene, f.scalar, f.axisymmetric, self.device, self.p, self.mesh,
-                                                  index, contact=self.contact, n_scenes=self.n_scenes)
+                                                  index, contact=self.contact, n_scenes=self.n_scenes, dim=f.dim)
             self.dt_estimates = [self._dt_estimate(sc, k) for k, sc in enumerate(scenes)]
             self.dt_estimate = self.dt_estimates[0]
             self.clock, self.counters = st.new_clock(self.device, 0.0, [1e-3 * d for d in self.dt_estimates],
