@@ -79,3 +79,98 @@ def test_the_3d_rate_matrix_conserves_dissipates_and_sets_the_explicit_limit():
     h = float(s.p.h.numpy()[0])
     assert np.abs(lam.imag).max() < 1e-9 * np.abs(lam).max()
     assert kt.SPH_STABILITY * np.abs(lam).max() * h * h / ALPHA < 2.0
+
+
+INITIAL = '\n[[initial]]\nbody = "block"\ntemperature = {t}\nregion = {region}\n'
+
+
+def test_initial_regions_in_3d_set_the_temperatures_inside():
+    """[[initial]] boxes, spheres and cylinders of a 3D scene: the particles inside start at the region's
+    temperature (a later entry wins), the others at the body's; their peak temperatures follow. A 2D region
+    in 3D (or a solid in 2D) is refused naming region.type, and a region holding no particle names its entry."""
+    import pytest
+
+    from sph_scenes import block_scene
+    from warp_impact.scene import SceneError
+
+    sphere = '{ type = "sphere", center = [0.75e-3, 0.75e-3, 0.75e-3], radius = 0.5e-3 }'
+    box = '{ type = "box", origin = [0.0, 0.0, 0.0], size = [0.5e-3, 1.5e-3, 1.5e-3] }'
+    cyl = '{ type = "cylinder", base = [0.0, 1.25e-3, 1.25e-3], axis = [1.0, 0.0, 0.0], radius = 0.2e-3, length = 1.5e-3 }'
+    extra = INITIAL.format(t=900.0, region=sphere) + INITIAL.format(t=600.0, region=box) + \
+        INITIAL.format(t=700.0, region=cyl)
+    s = Solver(box3(overrides=THERMAL, extra=extra), "cpu")
+    x = s.p.x.numpy()
+    want = np.full(len(x), 293.0)
+    want[np.sum((x - 0.75e-3) ** 2, axis=1) <= 0.5e-3 ** 2] = 900.0
+    want[x[:, 0] <= 0.5e-3] = 600.0
+    want[np.sum((x[:, 1:] - 1.25e-3) ** 2, axis=1) <= 0.2e-3 ** 2] = 700.0
+    assert {900.0, 600.0, 700.0, 293.0} <= set(want)  # every region holds particles, some are left out
+    assert np.array_equal(s.p.temp.numpy(), want) and np.array_equal(s.p.peak_t.numpy(), want)
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region.type"'):
+        box3(overrides=THERMAL, extra=INITIAL.format(t=900.0, region='{ type = "disk", center = [0.0, 0.0, 0.0], '
+                                                                      'radius = 1.0 }'))
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region"'):
+        Solver(box3(overrides=THERMAL, extra=INITIAL.format(t=900.0, region='{ type = "sphere", center = '
+                                                                             '[9.0, 9.0, 9.0], radius = 1e-4 }')), "cpu")
+    two_d = {"type": "box", "origin": [0.0, 0.0], "size": [1.0, 1.0]}
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region.type"'):
+        from sph_scenes import block
+        b = block()
+        b.physics(strength=True, thermal=True, contact="off")
+        b._data["material"][0]["thermal"] = {"specific_heat": CP, "conductivity": K}
+        b.initial("block", region=two_d, temperature=900.0).resolved()
+    assert block_scene().initial == ()
+
+
+FIXED = '\n[[boundary]]\ntype = "fixed"\nbody = "block"\nregion = {region}\n{keys}\n'
+
+
+def test_a_fixed_end_heats_a_bar_as_erfc():
+    """A bar at T0 whose first four layers (a fixed boundary's box) are held at Ts from t = 0: the 1D solution
+    Ts - (Ts - T0) erf(x / (2 sqrt(alpha t))), x from the last held layer, within 1 % of Ts - T0 at
+    2 sqrt(alpha t) = 14 dx, the criterion of the 2D strip (tests/test_conduction.py: SPH 0.63 % there;
+    measured here 0.85 %, at the first free layer: first order in dx at the held region's kink); the held
+    particles stay at Ts exactly. (c = 32 m/s: the mechanical step is then about the conduction's.)"""
+    from math import erf
+
+    nx, held_layers, dx, ts, t0 = 44, 4, 1e-6, 600.0, 300.0
+    t_end = 49.0 * dx * dx / ALPHA  # sqrt(alpha t) = 7 dx
+    region = f'{{ type = "box", origin = [-1e-6, -1e-6, -1e-6], size = [{1e-6 + held_layers * dx}, 1e-5, 1e-5] }}'
+    softer = ['material.steel.eos={type="linear", bulk_modulus=7.8e6}', "material.steel.shear_modulus=4.7e6"]
+    sc = box3(lx=nx * dx, ly=4 * dx, lz=4 * dx, spacing=dx, end_time=t_end,
+              overrides=THERMAL + softer + [f"body.block.temperature={t0}"],
+              extra=FIXED.format(region=region, keys=f"temperature = {ts}"))
+    s = Solver(sc, "cpu")
+    s.prime()
+    s.advance_to(t_end)
+    x, t = s.p.x.numpy()[:, 0], s.p.temp.numpy()
+    held = x < held_layers * dx
+    assert held.sum() == 16 * held_layers and np.all(t[held] == ts)
+    xi = np.maximum(x - (held_layers - 0.5) * dx, 0.0)
+    want = ts - (ts - t0) * np.array([erf(v) for v in xi / (2.0 * np.sqrt(ALPHA * t_end))])
+    err = np.abs(t - want).max() / (ts - t0)
+    assert err < 0.01, err  # criterion against the analytic solution (docstring)
+
+
+def test_a_held_velocity_in_3d_moves_its_particles_and_enters_the_momentum_balance(tmp_path):
+    """A fixed boundary's velocity in 3D: the held particles move at it exactly, and the summary's momentum
+    balance counts the constraint's impulse (3 components: momentum_error to round-off)."""
+    import json
+
+    from warp_impact.runner import run_scene
+
+    region = '{ type = "box", origin = [-1e-4, -1e-4, -1e-4], size = [0.35e-3, 2e-3, 2e-3] }'
+    sc = box3(end_time=2e-7, extra=FIXED.format(region=region, keys="velocity = [-20.0, 5.0, 3.0]"))
+    s = Solver(sc, "cpu")
+    x0 = s.p.x.numpy().copy()  # (a CPU array's numpy() is a view)
+    held = x0[:, 0] < 0.25e-3
+    assert held.sum() == 36
+    s.prime()
+    s.advance_to(2e-7)
+    assert np.all(s.p.v.numpy()[held] == np.array([-20.0, 5.0, 3.0]))
+    assert np.abs(s.p.x.numpy()[held] - x0[held] - np.array([-20.0, 5.0, 3.0]) * 2e-7).max() < 1e-18
+    run_scene(sc, tmp_path, device="cpu", force=True, progress=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    body = summary["bodies"]["block"]
+    assert len(body["held_impulse"]) == 3 and abs(body["held_impulse"][2]) > 0
+    assert summary["momentum_error"] < 1e-12  # round-off (float64)

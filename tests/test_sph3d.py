@@ -239,8 +239,8 @@ def test_what_3d_does_not_do_is_refused(override, key):
 
 
 def test_refusals_name_the_key():
-    """Contact between bodies, anisotropic conduction, wall heat exchange, symmetry with conduction, fixed
-    boundaries, initial regions and batches are refused with the
+    """Contact between bodies, anisotropic conduction, wall heat exchange, symmetry with conduction, 2D regions
+    and batches are refused with the
     file and key (SceneError), not at run time; a box needs geometry = "3d"."""
     from warp_impact import batch
 
@@ -261,10 +261,10 @@ def test_refusals_name_the_key():
     with pytest.raises(SceneError, match=r'\[\[boundary\]\] #0: key "type"'):
         box3(overrides=conducting,
              extra='\n[[boundary]]\ntype = "symmetry"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n')
-    with pytest.raises(SceneError, match='key "type"'):
+    with pytest.raises(SceneError, match='key "region.type"'):  # a fixed boundary's region is a solid in 3D
         box3(extra='\n[[boundary]]\ntype = "fixed"\nbody = "block"\nvelocity = [0.0, 0.0, 0.0]\n'
                    'region = { type = "rectangle", origin = [0.0, 0.0, 0.0], size = [1.0, 1.0, 1.0] }\n')
-    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region"'):
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region.type"'):  # a 2D region in 3D
         box3(overrides=['material.steel.strength={type="johnson_cook", A=1e8, B=1e8, n=0.3, C=0.01, m=1.0, '
                         'T_melt=1800.0}'],
              extra='\n[[initial]]\nbody = "block"\ntemperature = 500.0\n'

@@ -56,7 +56,9 @@ class ConductionArrays:
 
 
 def in_region(region, pts: np.ndarray) -> np.ndarray:
-    """Points inside (or on the edge of) a region Shape (rectangle, disk, polygon)."""
+    """Points inside (or on the edge of) a region Shape (rectangle, disk, polygon; 3D: box, sphere, cylinder)."""
+    if region.type in ("box", "sphere", "cylinder"):
+        return geometry.points_in_solid(region, pts)
     if region.type == "rectangle":
         (ox, oy), (lx, ly) = region.origin, region.size
         return (pts[:, 0] >= ox) & (pts[:, 0] <= ox + lx) & (pts[:, 1] >= oy) & (pts[:, 1] <= oy + ly)

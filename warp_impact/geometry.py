@@ -119,6 +119,22 @@ def _frame(axis) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(a, e1)
 
 
+def points_in_solid(shape, pts: np.ndarray) -> np.ndarray:
+    """Points (n x 3) inside or on a box, sphere or cylinder (the regions of a 3D scene)."""
+    if shape.type == "box":
+        lo = np.asarray(shape.origin, dtype=np.float64)
+        return np.all((pts >= lo) & (pts <= lo + np.asarray(shape.size, dtype=np.float64)), axis=1)
+    if shape.type == "sphere":
+        return np.sum((pts - np.asarray(shape.center)) ** 2, axis=1) <= shape.radius * shape.radius
+    if shape.type == "cylinder":
+        a = np.asarray(shape.axis, dtype=np.float64)
+        d = pts - np.asarray(shape.base, dtype=np.float64)
+        t = d @ a
+        radial = d - np.outer(t, a)
+        return (t >= 0.0) & (t <= shape.length) & (np.sum(radial * radial, axis=1) <= shape.radius * shape.radius)
+    raise ValueError(f"shape type {shape.type!r} is not a 3D shape")
+
+
 def particles_for_solid(shape, spacing: float, planes=()) -> ParticleSet:
     """Particles of a 3D shape (geometry = "3d") on a cubic lattice; ParticleSet.area holds each particle's
     volume. A box is filled exactly (the spacing along each side adjusted, as a rectangle); a sphere and a

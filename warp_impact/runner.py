@@ -487,7 +487,7 @@ def boundary_sums(solver) -> dict:
     """Per body (the run's or a batch's scene's own bodies): the heat received from walls with a temperature
     (J), the impulse (N s) and work (J) of the held velocities; zeros where the arrays are empty."""
     nb = len(solver.body_names)
-    out = {"wall_heat": np.zeros(nb), "hold_work": np.zeros(nb), "hold_impulse": np.zeros((nb, 2)),
+    out = {"wall_heat": np.zeros(nb), "hold_work": np.zeros(nb), "hold_impulse": np.zeros((nb, solver.features.dim)),
            "has_wall_heat": False, "has_held": False}
     for sset, body in ((solver.p, "body"), (solver.mesh, "cell_body"), (solver.mesh, "node_body")):
         if sset is None:
@@ -499,8 +499,7 @@ def boundary_sums(solver) -> dict:
         if body != "cell_body" and sset.hold_work.shape[0]:
             out["hold_work"] += np.bincount(b, sset.hold_work.numpy(), minlength=nb)
             j = sset.hold_impulse.numpy()
-            out["hold_impulse"] += np.column_stack([np.bincount(b, j[:, 0], minlength=nb),
-                                                    np.bincount(b, j[:, 1], minlength=nb)])
+            out["hold_impulse"] += np.column_stack([np.bincount(b, j[:, a], minlength=nb) for a in range(j.shape[1])])
             out["has_held"] = True
     return out
 
@@ -523,7 +522,7 @@ def make_summary(scene, solver, tot0, tot, wall, status, error, scene_dict):
     p0 = tot0[:, P].sum(axis=0)
     p1 = tot[:, P].sum(axis=0)
     j = (tot[:, J] - tot0[:, J]).sum(axis=0)
-    hold = bnd["hold_impulse"].sum(axis=0)  # (2,): 3D scenes hold no velocities (scene.py)
+    hold = bnd["hold_impulse"].sum(axis=0)  # (dim,)
     j = j + g * tot0[:, ks.TOT_MASS].sum() * solver.time() + np.pad(hold, (0, dim - len(hold)))  # tot0: at t = 0
     scale = max(np.abs(tot0[:, P]).sum(), 1e-300)
     imbalance = p1 - p0 - j

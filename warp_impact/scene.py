@@ -643,7 +643,6 @@ _REGION_KINDS = {
                                                        "counter-clockwise); edges may not cross or touch")},
                 lambda d: Shape(**d), "a simple polygon"),
 }
-_REGION = _variant(_REGION_KINDS)
 SOLID_SHAPES = ("box", "cylinder", "sphere")  # the shapes of geometry = "3d" (cubic lattices: geometry.py)
 _SOLID_KINDS = {
     "box": ({"origin": _F(_vec2(), doc="the corner of smallest x, y, z"),
@@ -657,6 +656,8 @@ _SOLID_KINDS = {
     "sphere": ({"center": _F(_vec2(), doc="the centre"), "radius": _F(_pos("m"), doc="the radius")},
                lambda d: Shape(**d), 'a sphere (geometry = "3d")'),
 }
+# regions of [[boundary]] "fixed" and [[initial]]: the 2D shapes, or (geometry = "3d") the solids
+_REGION = _variant({**_REGION_KINDS, **_SOLID_KINDS})
 _SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path (string)"),
                                                          doc="a mesh file read through meshio (cells checked, bad "
                                                              "ones refused; .msh is read as Gmsh); relative to the "
@@ -1724,6 +1725,14 @@ def _check_body_dim(v: dict, dim: int) -> None:
             raise _Bad(f"no initial stress (it is {NOT_3D})", list(v["stress"]), path=("stress",))
 
 
+def _check_region_dim(region: Shape, dim: int) -> None:
+    """A region of the scene's dimension: rectangle, disk or polygon in 2D; box, cylinder or sphere in 3D."""
+    if (region.type in SOLID_SHAPES) != (dim == 3):
+        want = ("box, cylinder or sphere" if dim == 3 else
+                'rectangle, disk or polygon (box, cylinder and sphere need [scene] geometry = "3d")')
+        raise _Bad(want, region.type, path=("region", "type"))
+
+
 def _check_symmetry_3d(b: Boundary, boundaries, bodies: Mapping[str, Body]) -> None:
     """Symmetry planes of a 3D scene: at most three, mutually orthogonal (a half, quarter or eighth model). A
     plane may cut a body (its particles on the normal's side are kept: geometry.particles_for_solid); a body
@@ -1764,8 +1773,6 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                            path=("thermal", "conductivity"))
     for i, b in enumerate(boundaries):
         with _at(source, _label("boundary", {"name": b.name}, i)):
-            if b.type == "fixed":
-                raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
             if b.type == "rigid_wall" and b.temperature is not None:
@@ -1777,9 +1784,6 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
     if contacts:
         with _at(source, _label("contact", {}, 0)):
             raise _Bad(f"no [[contact]] (contact between bodies is {NOT_3D})", kind="text", path=("bodies",))
-    if initial:
-        with _at(source, _label("initial", {}, 0)):
-            raise _Bad(f"no [[initial]] (initial temperature regions are {NOT_3D})", kind="text", path=("region",))
 
 
 def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
@@ -1904,6 +1908,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                 raise _Bad("a name not used by another [[boundary]]", b.name, path=("name",))
             if b.type == "fixed" and b.body not in bodies:
                 raise _Bad("the name of a [[body]]: " + ", ".join(bodies), b.body, path=("body",))
+            if b.type == "fixed":
+                _check_region_dim(b.region, dim)
             if b.type == "symmetry" and settings.geometry == "axisymmetric":
                 raise _Bad('"symmetry" needs plane_strain geometry (in axisymmetry the axis y = 0 is '
                            "the symmetry line already)", kind="text", path=("type",))
@@ -1988,6 +1994,7 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                 raise _Bad("[[initial]] temperatures need a temperature field: [physics] thermal = true or a "
                            "temperature-dependent strength (johnson_cook, tabulated_temperature)", kind="text",
                            path=("temperature",))
+            _check_region_dim(v["region"], dim)
             initial.append(InitialTemperature(**v))
     if dim == 3:
         _check_3d(source, physics, numerics, materials, used, bodies, boundaries, contacts, initial, conduction)

@@ -148,7 +148,7 @@ def held_velocities(scene, body_index, body: np.ndarray, pts: np.ndarray, method
     from .conduction import in_region
     from .scene import SceneError
 
-    held, v, any_b = np.zeros(len(pts), dtype=np.int32), np.zeros((len(pts), 2)), False
+    held, v, any_b = np.zeros(len(pts), dtype=np.int32), np.zeros((len(pts), pts.shape[1])), False
     for i, b in enumerate(scene.boundaries):
         if b.type != "fixed" or b.velocity is None or scene.body(b.body).method != method:
             continue
