@@ -190,40 +190,34 @@ def dim_helpers(scalar, func, dim: int):
 
     @func
     def rel(a: pos, b: pos) -> vec:
-        d = a - b
-        if wp.static(dim == 3):
-            return vec(scalar(d[0]), scalar(d[1]), scalar(d[2]))
-        else:
-            return vec(scalar(d[0]), scalar(d[1]))
-
-    @func
-    def to64(a: vec) -> pos:
-        if wp.static(dim == 3):
-            return wp.vec3d(wp.float64(a[0]), wp.float64(a[1]), wp.float64(a[2]))
-        else:
-            return wp.vec2d(wp.float64(a[0]), wp.float64(a[1]))
+        return vec(a - b)
 
     @func
     def from64(a: pos) -> vec:
-        if wp.static(dim == 3):
-            return vec(scalar(a[0]), scalar(a[1]), scalar(a[2]))
+        return vec(a)
+
+    @func
+    def to64(a: vec) -> pos:
+        if wp.static(dim == 3):  # (by name: a closure's float64 vector type constructs float32)
+            return wp.vec3d(a)
         else:
-            return vec(scalar(a[0]), scalar(a[1]))
+            return wp.vec2d(a)
 
     @func
     def moments(e: vec) -> pvec:
         """p = (1, e): e the relative position over h."""
-        if wp.static(dim == 3):
-            return pvec(scalar(1.0), e[0], e[1], e[2])
-        else:
-            return pvec(scalar(1.0), e[0], e[1])
+        p = pvec()
+        p[0] = scalar(1.0)
+        for k in range(dim):
+            p[k + 1] = e[k]
+        return p
 
     @func
     def tail(c: pvec) -> vec:
-        if wp.static(dim == 3):
-            return vec(c[1], c[2], c[3])
-        else:
-            return vec(c[1], c[2])
+        t = vec()
+        for k in range(dim):
+            t[k] = c[k + 1]
+        return t
 
     return rel, to64, from64, moments, tail
 
