@@ -1,7 +1,10 @@
 """Corrected SPH for elastic-plastic solids (SEED_DIGEST sections 3-4).
 
-``build_sph(scalar, axisym, use_temperature, heating)`` returns the kernels of
-one variant, compiled as one module. Positions are float64 in every variant
+``build_sph(scalar, axisym, use_temperature, heating, ..., dim=2)`` returns the kernels of
+one variant, compiled as one module; dim = 3 for [scene] geometry = "3d" (docs/methods.md: 3D): one code
+for both, the vectors with dim components and B (dim + 1) x (dim + 1), with per-dimension functions only
+where the mathematics differs (the guarded inverse of T, the deviator's storage and Jaumann update, the
+hoop terms of axisymmetry). Positions are float64 in every variant
 (float32 positions lose the motion of long runs); relative positions are
 formed in float64 and then cast to the working precision.
 

@@ -1,7 +1,8 @@
 """Heat conduction within and between bodies (SEED_DIGEST eq. 1.11-1.12), explicit and sub-cycled.
 
-``build_thermal(scalar, axisym)`` returns the kernels of one variant (one
-module): corrected SPH particles and polygon cells. They advance
+``build_thermal(scalar, axisym, dim=2)`` returns the kernels of one variant (one
+module): corrected SPH particles and polygon cells (dim = 3, geometry = "3d": the particles' kernels only,
+the same operator with 3-vectors and the 4 x 4 B; the sums and the proofs below hold as written). They advance
 rho cp dT/dt = div(k grad T) over the mechanical step dt^(n-1/2) in n_sub
 equal substeps, n_sub computed on the device; the conducted heat also goes
 into the specific internal energy (E_H of eq. 1.11), so total energy stays
