@@ -714,7 +714,6 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         av_acc[i] = a
 
     # -- the 2D-only terms: the artificial stress and the particle shift (scene.py refuses them in 3D) ----
-    artificial_stress = tensile_stress = shift_positions = None
     if dim == 2:
         @func
         def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:
@@ -797,7 +796,8 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                     sx += sij * d[0] / r
                     sy += sij * d[1] / r
             shift_dx[i] = vec2(sx / m_i, sy / m_i)
-
+    else:
+        artificial_stress = tensile_stress = shift_positions = None
 
     @kernel
     def integrate(

@@ -157,7 +157,6 @@ def build_thermal(scalar, axisym: bool, dim: int = 2):
     func, kernel = module_decorators(module)
     vec2 = wp.types.vector(2, scalar)
     vec3 = wp.types.vector(3, scalar)
-    mat33 = wp.types.matrix((3, 3), scalar)
     mat22 = wp.types.matrix((2, 2), scalar)
     vec = wp.types.vector(dim, scalar)  # the particles' gradients and fluxes
     pos = wp.vec2d if dim == 2 else wp.vec3d
@@ -392,8 +391,6 @@ def build_thermal(scalar, axisym: bool, dim: int = 2):
         if peak_t.shape[0] > 0:
             peak_t[m] = wp.max(peak_t[m], t_new)
 
-    cell_centroids = cell_conductance = cell_gradient = cell_flux = cell_temperature = None
-    contact_conductance = contact_gather = contact_rate = None
     if dim == 2:  # polygon cells and the heat across contacts: 2D only
         # -- polygon cells ------------------------------------------------------------------
 
@@ -872,6 +869,9 @@ def build_thermal(scalar, axisym: bool, dim: int = 2):
                     q1 = g[1] * (element_temp(h_a2[s], n_sph, seg_cell, p_temp, c_temp) - ts)
                 q = vec2(q0, q1)
             pair_q[s] = q
+    else:
+        cell_centroids = cell_conductance = cell_gradient = cell_flux = cell_temperature = None
+        contact_conductance = contact_gather = contact_rate = None
 
     # -- the substep count ------------------------------------------------------------------
 

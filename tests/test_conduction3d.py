@@ -16,14 +16,14 @@ THERMAL = ["physics.thermal=true", f"material.steel.thermal={{specific_heat={CP}
 SOFT = ['material.steel.eos={type="linear", bulk_modulus=7.8e7}', "material.steel.shear_modulus=4.7e7"]
 
 
-def cosine_bar(nx, decay=0.2, length=20e-6):
+def cosine_bar(nx, device, decay=0.2, length=20e-6):
     """A bar of nx x 4 x 4 particles (free, adiabatic surfaces), T = 300 + 100 cos(k x), k = pi / L (the slowest
     mode with zero flux at both ends), run until alpha k^2 t = decay. Returns (the measured decay rate over
     alpha k^2, (k dx)^2, the relative change of sum m cp T, sum m e over sum m cp |dT|, the largest speed)."""
     dx = length / nx
     k = np.pi / length
     t_end = decay / (ALPHA * k * k)
-    s = Solver(box3(lx=length, ly=4 * dx, lz=4 * dx, spacing=dx, end_time=t_end, overrides=THERMAL + SOFT), "cpu")
+    s = Solver(box3(lx=length, ly=4 * dx, lz=4 * dx, spacing=dx, end_time=t_end, overrides=THERMAL + SOFT), device)
     x = s.p.x.numpy()
     c = np.cos(k * x[:, 0])
     t0 = 300.0 + 100.0 * c
@@ -43,7 +43,7 @@ def cosine_bar(nx, decay=0.2, length=20e-6):
             np.sum(m * s.p.energy.numpy()) / heat, np.abs(s.p.v.numpy()).max())
 
 
-def test_a_cosine_mode_decays_at_alpha_k2_and_converges_with_the_spacing():
+def test_a_cosine_mode_decays_at_alpha_k2_and_converges_with_the_spacing(device):
     """T = T0 + A cos(pi x / L) on an insulated bar decays as exp(-alpha k^2 t), alpha = k / (rho c). The
     corrected-SPH operator is consistent (exact for fields up to linear, and for quadratic ones away from free
     surfaces: its error on a resolved mode is O((k dx)^2)), so the decay rate's error must lie below (k dx)^2
@@ -54,7 +54,7 @@ def test_a_cosine_mode_decays_at_alpha_k2_and_converges_with_the_spacing():
     internal energy's (sum m e = 0 to round-off)."""
     errors = []
     for nx in (20, 40):
-        rate, kdx2, energy, e_sum, vmax = cosine_bar(nx)
+        rate, kdx2, energy, e_sum, vmax = cosine_bar(nx, device)
         assert vmax == 0.0  # nothing but conduction
         assert abs(rate - 1.0) < kdx2, (nx, rate, kdx2)
         assert abs(energy) < 1e-14 and abs(e_sum) < 1e-12, (energy, e_sum)  # float64 round-off
@@ -62,14 +62,14 @@ def test_a_cosine_mode_decays_at_alpha_k2_and_converges_with_the_spacing():
     assert errors[1] < 0.5 * errors[0], errors  # convergent (at least first order in the spacing)
 
 
-def test_the_3d_rate_matrix_conserves_dissipates_and_sets_the_explicit_limit():
+def test_the_3d_rate_matrix_conserves_dissipates_and_sets_the_explicit_limit(device):
     """On a 6^3 lattice block with free surfaces: zero column sums (conservation) and row sums (constants
     kept) to round-off, a negative semi-definite symmetric part (dissipation), real eigenvalues, and the
     largest |lambda| h^2 / alpha (measured 6.66; 2D: 6.3) within the explicit limit the substeps use:
     SPH_STABILITY = 0.15 h^2 / alpha < 2 / |lambda|."""
     from warp_impact.kernels import thermal as kt
 
-    s = Solver(box3(overrides=THERMAL), "cpu")
+    s = Solver(box3(overrides=THERMAL), device)
     s.prime()
     a = s.conduction.rate_matrix()
     scale = np.abs(a).max()
@@ -84,7 +84,7 @@ def test_the_3d_rate_matrix_conserves_dissipates_and_sets_the_explicit_limit():
 INITIAL = '\n[[initial]]\nbody = "block"\ntemperature = {t}\nregion = {region}\n'
 
 
-def test_initial_regions_in_3d_set_the_temperatures_inside():
+def test_initial_regions_in_3d_set_the_temperatures_inside(device):
     """[[initial]] boxes, spheres and cylinders of a 3D scene: the particles inside start at the region's
     temperature (a later entry wins), the others at the body's; their peak temperatures follow. A 2D region
     in 3D (or a solid in 2D) is refused naming region.type, and a region holding no particle names its entry."""
@@ -98,7 +98,7 @@ def test_initial_regions_in_3d_set_the_temperatures_inside():
     cyl = '{ type = "cylinder", base = [0.0, 1.25e-3, 1.25e-3], axis = [1.0, 0.0, 0.0], radius = 0.2e-3, length = 1.5e-3 }'
     extra = INITIAL.format(t=900.0, region=sphere) + INITIAL.format(t=600.0, region=box) + \
         INITIAL.format(t=700.0, region=cyl)
-    s = Solver(box3(overrides=THERMAL, extra=extra), "cpu")
+    s = Solver(box3(overrides=THERMAL, extra=extra), device)
     x = s.p.x.numpy()
     want = np.full(len(x), 293.0)
     want[np.sum((x - 0.75e-3) ** 2, axis=1) <= 0.5e-3 ** 2] = 900.0
@@ -111,7 +111,7 @@ def test_initial_regions_in_3d_set_the_temperatures_inside():
                                                                       'radius = 1.0 }'))
     with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region"'):
         Solver(box3(overrides=THERMAL, extra=INITIAL.format(t=900.0, region='{ type = "sphere", center = '
-                                                                             '[9.0, 9.0, 9.0], radius = 1e-4 }')), "cpu")
+                                                                             '[9.0, 9.0, 9.0], radius = 1e-4 }')), device)
     two_d = {"type": "box", "origin": [0.0, 0.0], "size": [1.0, 1.0]}
     with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region.type"'):
         from sph_scenes import block
@@ -125,7 +125,7 @@ def test_initial_regions_in_3d_set_the_temperatures_inside():
 FIXED = '\n[[boundary]]\ntype = "fixed"\nbody = "block"\nregion = {region}\n{keys}\n'
 
 
-def test_a_fixed_end_heats_a_bar_as_erfc():
+def test_a_fixed_end_heats_a_bar_as_erfc(device):
     """A bar at T0 whose first four layers (a fixed boundary's box) are held at Ts from t = 0: the 1D solution
     Ts - (Ts - T0) erf(x / (2 sqrt(alpha t))), x from the last held layer, within 1 % of Ts - T0 at
     2 sqrt(alpha t) = 14 dx, the criterion of the 2D strip (tests/test_conduction.py: SPH 0.63 % there;
@@ -140,7 +140,7 @@ def test_a_fixed_end_heats_a_bar_as_erfc():
     sc = box3(lx=nx * dx, ly=4 * dx, lz=4 * dx, spacing=dx, end_time=t_end,
               overrides=THERMAL + softer + [f"body.block.temperature={t0}"],
               extra=FIXED.format(region=region, keys=f"temperature = {ts}"))
-    s = Solver(sc, "cpu")
+    s = Solver(sc, device)
     s.prime()
     s.advance_to(t_end)
     x, t = s.p.x.numpy()[:, 0], s.p.temp.numpy()
@@ -152,7 +152,7 @@ def test_a_fixed_end_heats_a_bar_as_erfc():
     assert err < 0.01, err  # criterion against the analytic solution (docstring)
 
 
-def test_a_held_velocity_in_3d_moves_its_particles_and_enters_the_momentum_balance(tmp_path):
+def test_a_held_velocity_in_3d_moves_its_particles_and_enters_the_momentum_balance(tmp_path, device):
     """A fixed boundary's velocity in 3D: the held particles move at it exactly, and the summary's momentum
     balance counts the constraint's impulse (3 components: momentum_error to round-off)."""
     import json
@@ -161,15 +161,15 @@ def test_a_held_velocity_in_3d_moves_its_particles_and_enters_the_momentum_balan
 
     region = '{ type = "box", origin = [-1e-4, -1e-4, -1e-4], size = [0.35e-3, 2e-3, 2e-3] }'
     sc = box3(end_time=2e-7, extra=FIXED.format(region=region, keys="velocity = [-20.0, 5.0, 3.0]"))
-    s = Solver(sc, "cpu")
-    x0 = s.p.x.numpy().copy()  # (a CPU array's numpy() is a view)
+    s = Solver(sc, device)
+    x0 = s.p.x.numpy().copy()  # (a CPU array's numpy() is a view of it)
     held = x0[:, 0] < 0.25e-3
     assert held.sum() == 36
     s.prime()
     s.advance_to(2e-7)
     assert np.all(s.p.v.numpy()[held] == np.array([-20.0, 5.0, 3.0]))
     assert np.abs(s.p.x.numpy()[held] - x0[held] - np.array([-20.0, 5.0, 3.0]) * 2e-7).max() < 1e-18
-    run_scene(sc, tmp_path, device="cpu", force=True, progress=False)
+    run_scene(sc, tmp_path, device=device, force=True, progress=False)
     summary = json.loads((tmp_path / "summary.json").read_text())
     body = summary["bodies"]["block"]
     assert len(body["held_impulse"]) == 3 and abs(body["held_impulse"][2]) > 0

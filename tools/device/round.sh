@@ -12,6 +12,7 @@
 #   window   the window of copper on copper by every criterion at 32 across R (scenarios/window_cu_resolution.toml,
 #            docs/window.md: resolution dependence; RES to change the rung, e.g. RES=32,64)
 #   verlet   tests/test_verlet.py and test_stages.py on cuda:0, bench_sph.py --skin 0,0.2 (Verlet lists on CUDA)
+#   three_d  tests/test_sph3d.py, test_conduction3d.py, test_stages.py on cuda:0 (3D: one SPH factory, conduction)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -100,6 +101,11 @@ PY
     T 200 python3 "$REPO/tools/bench_sph.py" --device $dev --sizes 1e4,1e6 --skin 0,0.2,0,0.2 \
       --out "$out/bench_verlet.json" > /dev/null 2> "$out/bench_verlet.log"
     grep "N=" "$out/bench_verlet.log"
+    ;;
+  three_d)  # geometry = "3d" on CUDA: the one SPH factory (build_sph(dim=3)), 3D conduction, initial and fixed regions
+    T "$budget" python3 -m pytest "$REPO/tests/test_sph3d.py" "$REPO/tests/test_conduction3d.py" \
+      "$REPO/tests/test_stages.py" -q -p no:cacheprovider -rfE > "$out/three_d.txt" 2>&1
+    tail -5 "$out/three_d.txt"; grep -E "^(FAILED|ERROR)" "$out/three_d.txt" | head -20
     ;;
   *) echo "unknown stage $stage"; exit 2 ;;
 esac
