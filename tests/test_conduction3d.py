@@ -174,3 +174,25 @@ def test_a_held_velocity_in_3d_moves_its_particles_and_enters_the_momentum_balan
     body = summary["bodies"]["block"]
     assert len(body["held_impulse"]) == 3 and abs(body["held_impulse"][2]) > 0
     assert summary["momentum_error"] < 1e-12  # round-off (float64)
+
+
+def test_conducting_bodies_in_contact_need_heat_none_in_3d():
+    """Heat does not cross 3D contacts yet: with conduction on, a penalty pair whose materials both conduct (heat
+    unset means "perfect" there) is refused naming [[contact]] heat; heat = "none" runs (adiabatic contact)."""
+    import pytest
+
+    from contact_scenes import steel_scene
+    from warp_impact.scene import SceneError
+
+    def pair(**heat):
+        bodies = [dict(name=n, method="sph", spacing=0.25e-3, velocity=(0.0, 0.0, 0.0),
+                       shape={"type": "box", "origin": [x, 0.0, 0.0], "size": [1e-3, 1e-3, 1e-3]})
+                  for n, x in (("a", 0.0), ("b", 1.1e-3))]
+        s = steel_scene(bodies, geometry="3d", contacts=dict(bodies=["a", "b"], normal="penalty", **heat))
+        s.physics(strength=True, thermal=True, contact="auto")
+        s._data["material"][0]["thermal"] = {"specific_heat": CP, "conductivity": K}
+        return s.resolved()
+
+    with pytest.raises(SceneError, match=r'\[\[contact\]\] #0: key "heat"'):
+        pair()
+    assert pair(heat="none").contacts[0].heat == "none"
