@@ -833,6 +833,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         impulse: wp.array(dtype=vec),
         hold_impulse: wp.array(dtype=pos),
         hold_work: wp.array(dtype=wp.float64),
+        wall_loss: wp.array(dtype=wp.float64),  # [output] dissipation: J the walls removed; empty: not measured
         counters: wp.array(dtype=int),
     ):
         """Kick v by a^n (plus gravity) over (dt^(n-1/2) + dt^(n+1/2)) / 2 (a held particle: v = its held velocity,
@@ -901,6 +902,12 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                                     dt_new, s * n_walls, n_walls)
             v_wall = from64(vw)
             impulse[i] = impulse[i] + (v_wall - vi) * inertia  # normal and friction impulse
+            if wall_loss.shape[0] > 0:  # the kinetic energy removed at the synchronous v^n (kernels/ledger.py)
+                ah = to64(a_c) * (wp.float64(0.5) * dt_new)
+                u1 = to64(vi) - ah
+                u2 = vw - ah
+                m_i = wp.float64(mass[i])
+                wall_loss[i] = wall_loss[i] + m_i * (wp.float64(0.5) * (wp.dot(u1, u1) - wp.dot(u2, u2)) - q)
             xi = xw
             vi = v_wall
             if q > wp.float64(0.0):  # the friction's work, dissipated in the particle that slid
