@@ -224,7 +224,7 @@ def _z_in_2d():
     (BASE3, ["stream.0.bond={plastic_strain = 0.5, tensile_strength = 3e8}"], 'key "bond"'),
     (BASE3, ["stream.0.friction=0.2"], 'key "friction"'),
     (_without("z_range"), [], 'key "z_range"'),
-    (_hot_stream(), [], '[[material]] "cu_k": key "thermal.conductivity": 0, or [physics] thermal = false (heat conduction'),
+    (_hot_stream(), [], '[[material]] "cu_k": key "thermal.conductivity": 0, or [physics] thermal = false (heat across a 3D stream'),
     (_symmetric(), [], "no symmetry plane with a stream"),
     (_z_in_2d(), [], 'key "z_range": expected no z_range outside geometry = "3d"'),
 ])

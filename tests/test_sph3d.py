@@ -1,4 +1,4 @@
-"""Corrected SPH in 3D ([scene] geometry = "3d", kernels/sph3d.py): consistency of the corrected gradient at
+"""Corrected SPH in 3D ([scene] geometry = "3d", kernels/sph.py build_sph(dim=3)): consistency of the corrected gradient at
 surface and corner particles, momentum to round-off, the elastic stress update and free vibration against the
 analytic answers, the refusals of what 3D does not do yet, and (slow) the steel Taylor bar against axisymmetry.
 
@@ -239,7 +239,8 @@ def test_what_3d_does_not_do_is_refused(override, key):
 
 
 def test_refusals_name_the_key():
-    """Contact between bodies, conduction, fixed boundaries, initial regions and batches are refused with the
+    """Contact between bodies, anisotropic conduction, wall heat exchange, symmetry with conduction, 2D regions
+    and batches are refused with the
     file and key (SceneError), not at run time; a box needs geometry = "3d"."""
     from warp_impact import batch
 
@@ -248,12 +249,22 @@ def test_refusals_name_the_key():
               'shape = { type = "sphere", center = [5e-3, 0.0, 0.0], radius = 1e-3 }\nspacing = 0.25e-3\n')
     with pytest.raises(SceneError, match=r'\[physics\]: key "contact".*not available with geometry = "3d" yet'):
         box3(contact="auto", extra=second)
-    with pytest.raises(SceneError, match='key "thermal.conductivity"'):
-        box3(overrides=["physics.thermal=true", 'material.steel.thermal={specific_heat=477.0, conductivity=50.0}'])
-    with pytest.raises(SceneError, match='key "type"'):
+    conducting = ["physics.thermal=true", 'material.steel.thermal={specific_heat=477.0, conductivity=50.0}']
+    assert box3(overrides=conducting).materials[0].thermal.conductivity == 50.0  # conduction runs in 3D
+    with pytest.raises(SceneError, match='key "thermal.conductivity"'):  # an anisotropic one does not
+        box3(overrides=["physics.thermal=true",
+                        'material.steel.thermal={specific_heat=477.0, conductivity=[50.0, 0.0, 50.0]}'])
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] #0: key "temperature"'):
+        box3(contact="auto", overrides=conducting,
+             extra='\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n'
+                   'temperature = 300.0\nconductance = 1e5\n')
+    with pytest.raises(SceneError, match=r'\[\[boundary\]\] #0: key "type"'):
+        box3(overrides=conducting,
+             extra='\n[[boundary]]\ntype = "symmetry"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\n')
+    with pytest.raises(SceneError, match='key "region.type"'):  # a fixed boundary's region is a solid in 3D
         box3(extra='\n[[boundary]]\ntype = "fixed"\nbody = "block"\nvelocity = [0.0, 0.0, 0.0]\n'
                    'region = { type = "rectangle", origin = [0.0, 0.0, 0.0], size = [1.0, 1.0, 1.0] }\n')
-    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region"'):
+    with pytest.raises(SceneError, match=r'\[\[initial\]\] #0: key "region.type"'):  # a 2D region in 3D
         box3(overrides=['material.steel.strength={type="johnson_cook", A=1e8, B=1e8, n=0.3, C=0.01, m=1.0, '
                         'T_melt=1800.0}'],
              extra='\n[[initial]]\nbody = "block"\ntemperature = 500.0\n'
@@ -335,16 +346,21 @@ def test_a_2d_scene_builds_no_3d_kernel_and_a_3d_block_only_its_own(device, monk
     def refuse(*a, **k):
         raise AssertionError("a 3D factory was called for a 2D scene")
 
+    real = solver_mod.ks.build_sph
+
+    def build_2d(*a, dim=2, **k):
+        return refuse() if dim == 3 else real(*a, dim=dim, **k)
+
     with monkeypatch.context() as m:
-        m.setattr(solver_mod.ks3, "build_sph3d", refuse)
+        m.setattr(solver_mod.ks, "build_sph", build_2d)
         m.setattr(sym_stage, "build_symmetry3", refuse)
         s2 = Solver(block_scene(), device=device)
-        assert s2.K.dim == 2 and "sph3d" not in s2.K.module
+        assert s2.K.dim == 2 and "_3d_" not in s2.K.module
     s = Solver(box3(), device=device)
     assert [st.name for st in s.stages] == ["sph_neighbours", "sph_strain_stress", "sph_forces", "choose_dt",
                                            "sph_integrate", "commit_dt"]
     assert launched(s) == ["shape_strain_stress", "forces", "choose_dt", "integrate", "commit_dt"]
-    assert s.K.module.startswith("warp_impact_sph3d_") and s.p.temp.shape[0] == 0 and s.p.impulse.shape[0] == 0
+    assert s.K.module.startswith("warp_impact_sph_f64_3d_") and s.p.temp.shape[0] == 0 and s.p.impulse.shape[0] == 0
 
 
 def test_a_3d_run_writes_3d_frames_and_summary(tmp_path):

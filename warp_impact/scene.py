@@ -643,7 +643,6 @@ _REGION_KINDS = {
                                                        "counter-clockwise); edges may not cross or touch")},
                 lambda d: Shape(**d), "a simple polygon"),
 }
-_REGION = _variant(_REGION_KINDS)
 SOLID_SHAPES = ("box", "cylinder", "sphere")  # the shapes of geometry = "3d" (cubic lattices: geometry.py)
 _SOLID_KINDS = {
     "box": ({"origin": _F(_vec2(), doc="the corner of smallest x, y, z"),
@@ -657,6 +656,8 @@ _SOLID_KINDS = {
     "sphere": ({"center": _F(_vec2(), doc="the centre"), "radius": _F(_pos("m"), doc="the radius")},
                lambda d: Shape(**d), 'a sphere (geometry = "3d")'),
 }
+# regions of [[boundary]] "fixed" and [[initial]]: the 2D shapes, or (geometry = "3d") the solids
+_REGION = _variant({**_REGION_KINDS, **_SOLID_KINDS})
 _SHAPE = _variant({**_REGION_KINDS, "mesh": ({"file": _F(_text("a mesh file path (string)"),
                                                          doc="a mesh file read through meshio (cells checked, bad "
                                                              "ones refused; .msh is read as Gmsh); relative to the "
@@ -1640,8 +1641,13 @@ def _streams(raw, source, settings, physics, output, materials, bodies, boundari
                            f"contact and friction need the kinematic contact, {NOT_3D})", kind="text",
                            path=("bond" if st.bond is not None else "friction",))
             if in_3d:
-                _check_3d_material(source, st.material, materials[st.material],
-                                   heat_conducts(physics.thermal, [materials[st.material]]))
+                conducts = heat_conducts(physics.thermal, [materials[st.material]])
+                _check_3d_material(source, st.material, materials[st.material], conducts)
+                if conducts:  # its generated pairs would carry heat across the contact, which is 2D only
+                    with _at(source, f'[[material]] "{st.material}"'):
+                        raise _Bad(f'0, or [physics] thermal = false (heat across a 3D stream\'s contacts is '
+                                   f"{NOT_3D}; plastic and viscous heating without conduction is available)",
+                                   kind="text", path=("thermal", "conductivity"))
             if settings.geometry not in ("plane_strain", "3d"):
                 raise _Bad('a stream in plane_strain or "3d" geometry (a particle off the axis would be a ring)',
                            kind="text", path=("count",))
@@ -1779,6 +1785,14 @@ def _check_body_dim(v: dict, dim: int) -> None:
             raise _Bad(f"no initial stress (it is {NOT_3D})", list(v["stress"]), path=("stress",))
 
 
+def _check_region_dim(region: Shape, dim: int) -> None:
+    """A region of the scene's dimension: rectangle, disk or polygon in 2D; box, cylinder or sphere in 3D."""
+    if (region.type in SOLID_SHAPES) != (dim == 3):
+        want = ("box, cylinder or sphere" if dim == 3 else
+                'rectangle, disk or polygon (box, cylinder and sphere need [scene] geometry = "3d")')
+        raise _Bad(want, region.type, path=("region", "type"))
+
+
 def _check_volume_mesh(v: dict, path: Path) -> None:
     """A 3D body's volume mesh file (geometry.volume_mesh_tets): readable, 3D cells of positive volume, a spacing
     that puts at least two lattice points across it and at most MAX_ELEMENTS in it."""
@@ -1829,9 +1843,9 @@ def _check_3d_material(source: str, name: str, m, conduction: bool) -> None:
     with _at(source, f'[[material]] "{name}"'):
         if m.mixture is not None:
             raise _Bad(f"a pure material (mixtures are {NOT_3D})", kind="text", path=("mixture",))
-        if conduction and conductivity_scalar(m.thermal) > 0:
-            raise _Bad(f'0, or [physics] thermal = false (heat conduction is {NOT_3D}; plastic and viscous heating '
-                       "without conduction is available)", kind="text", path=("thermal", "conductivity"))
+        if conduction and conductivity_tensor(m.thermal) is not None:
+            raise _Bad(f"a scalar (anisotropic conductivities are {NOT_3D})", list(m.thermal.conductivity),
+                       path=("thermal", "conductivity"))
 
 
 def _check_3d(source: str, physics, numerics, materials, used, bodies, boundaries, contacts, initial,
@@ -1857,20 +1871,23 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
         _check_3d_material(source, name, materials[name], conduction)
     for i, b in enumerate(boundaries):
         with _at(source, _label("boundary", {"name": b.name}, i)):
-            if b.type == "fixed":
-                raise _Bad(f'"rigid_wall" or "symmetry" (fixed boundaries are {NOT_3D})', b.type, path=("type",))
             if b.type == "rigid_wall" and b.friction > 0:
                 raise _Bad(f"0 (wall friction is {NOT_3D})", b.friction, path=("friction",))
+            if b.type == "rigid_wall" and b.temperature is not None:
+                raise _Bad(f"no temperature (a wall's heat exchange is {NOT_3D})", b.temperature,
+                           path=("temperature",))
+            if b.type == "symmetry" and conduction:
+                raise _Bad("no symmetry plane with heat conduction (the mirror particles do not enter the conduction "
+                           "sums yet; as in 2D)", kind="text", path=("type",))
     for i, c in enumerate(contacts):
         with _at(source, _label("contact", {"name": c.name}, i)):
             if c.normal != "penalty":
                 raise _Bad(f'"penalty" (the kinematic correction of velocities and positions is {NOT_3D}: set '
                            'normal = "penalty" for a conservative pair force)', c.normal, path=("normal",))
-            if c.heat == "perfect":
-                raise _Bad(f'"none" (heat across contacts is {NOT_3D})', c.heat, path=("heat",))
-    if initial:
-        with _at(source, _label("initial", {}, 0)):
-            raise _Bad(f"no [[initial]] (initial temperature regions are {NOT_3D})", kind="text", path=("region",))
+            both = all(conductivity_scalar(materials[bodies[n].material].thermal) > 0 for n in c.bodies)
+            if c.heat == "perfect" or (not c.heat and physics.thermal and both):  # unset: "perfect" where both conduct
+                raise _Bad(f'"none" (heat across contacts is {NOT_3D})', c.heat or "unset (perfect: both conduct)",
+                           path=("heat",))
 
 
 def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
@@ -1997,6 +2014,8 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                 raise _Bad("a name not used by another [[boundary]]", b.name, path=("name",))
             if b.type == "fixed" and b.body not in bodies:
                 raise _Bad("the name of a [[body]]: " + ", ".join(bodies), b.body, path=("body",))
+            if b.type == "fixed":
+                _check_region_dim(b.region, dim)
             if b.type == "symmetry" and settings.geometry == "axisymmetric":
                 raise _Bad('"symmetry" needs plane_strain geometry (in axisymmetry the axis y = 0 is '
                            "the symmetry line already)", kind="text", path=("type",))
@@ -2081,6 +2100,7 @@ def _parse_scene(raw: dict, source: str, base_dir) -> Scene:
                 raise _Bad("[[initial]] temperatures need a temperature field: [physics] thermal = true or a "
                            "temperature-dependent strength (johnson_cook, tabulated_temperature)", kind="text",
                            path=("temperature",))
+            _check_region_dim(v["region"], dim)
             initial.append(InitialTemperature(**v))
     if dim == 3:
         _check_3d(source, physics, numerics, materials, used, bodies, boundaries, contacts, initial, conduction)

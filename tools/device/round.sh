@@ -22,6 +22,7 @@
 #   coating3d  scenarios/coating_buildup_3d.toml (50 copper particles in 3D, 3.6e5 SPH particles; COUNT: fewer, the
 #            end time 40 ns after the last arrival) on cuda:0, frames off: the deposit numbers (JSON), summary.json,
 #            history.csv and the figures deposit.png / energy.png (docs/coating.md: 3D; GPU, not run yet)
+#   three_d  tests/test_sph3d.py, test_conduction3d.py, test_stages.py on cuda:0 (3D: one SPH factory, conduction)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
 set -u
@@ -140,6 +141,10 @@ print(f"angle {sys.argv[2]}: counts {d.get('counts')} steps {d.get('steps')} wal
       f"y {p.get('y_min')}..{p.get('y_max')} z ..{p.get('z_max')} momentum {p.get('momentum')} mass {p.get('mass')}")
 PY
     done
+  three_d)  # geometry = "3d" on CUDA: the one SPH factory (build_sph(dim=3)), 3D conduction, initial and fixed regions
+    T "$budget" python3 -m pytest "$REPO/tests/test_sph3d.py" "$REPO/tests/test_conduction3d.py" \
+      "$REPO/tests/test_stages.py" -q -p no:cacheprovider -rfE > "$out/three_d.txt" 2>&1
+    tail -5 "$out/three_d.txt"; grep -E "^(FAILED|ERROR)" "$out/three_d.txt" | head -20
     ;;
   coating3d)  # GPU, not run yet: the 3D coating; history.csv is written as it goes (what a cut-off run reached)
     n=${COUNT:-50}; end=$(python3 -c "print(repr(($n - 1) * 10e-9 + 40e-9))")
