@@ -241,14 +241,14 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
               art_stress: bool = False, shift: bool = False, eff_inertia: bool = False, dim: int = 2):
     """Kernels of one SPH variant (precision x geometry x thermal features; mixture: the mixture rules;
     art_stress: the artificial stress term; shift: the particle shift; eff_inertia: the effective masses as
-    the particles' inertia, [numerics] sph_inertia = "effective"; dim = 3: geometry = "3d", where axisym and the
-    optional terms are off, scene.py refusing them).
+    the particles' inertia, [numerics] sph_inertia = "effective"; dim = 3: geometry = "3d", where axisym, mixture and
+    eff_inertia are off, scene.py refusing them).
 
     One code for both dimensions: the vectors have dim components, B is (dim + 1) x (dim + 1). What differs is
     in the per-dimension functions below: the guarded inverse of T (eig3 in 2D, a Jacobi sweep of the 4 x 4 in
     3D), the deviator's storage and its Jaumann update (in-plane (Sxx, Syy, Sxy) with the out-of-plane or hoop
     rate in 2D; the full 3 x 3 with its spin in 3D), and the axisymmetric hoop terms."""
-    assert dim in (2, 3) and not (dim == 3 and (axisym or mixture or art_stress or shift or eff_inertia))
+    assert dim in (2, 3) and not (dim == 3 and (axisym or mixture or eff_inertia))
     module = _names(scalar, dim, axisym, use_temperature, heating, mixture, art_stress, shift, eff_inertia)
     func, kernel = module_decorators(module)
     cm = make_constitutive(scalar, module, mixture)
@@ -296,11 +296,13 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
 
     @func
     def particle_size(vol: scalar, x: pos, h: scalar) -> scalar:
-        """The side sqrt(A) of a particle's area in the plane (the particle shift's length): its volume, or
+        """The side sqrt(A) of a particle's area in the plane (the particle shift's length; 3D: V^(1/3)): its volume, or
         V / (2 pi r) in axisymmetry with r floored at AXIS_FLOOR h as hoop_radius does (a particle on the axis
         would otherwise take an unbounded area)."""
         if wp.static(axisym):
             return wp.sqrt(vol / (two_pi * hoop_radius(x, h)))
+        if wp.static(dim == 3):  # the side of its cube
+            return wp.cbrt(vol)
         return wp.sqrt(vol)
 
     if dim == 2:
@@ -466,6 +468,149 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             curl = scalar(2.0) * wp.sqrt(ww[0, 1] * ww[0, 1] + ww[0, 2] * ww[0, 2] + ww[1, 2] * ww[1, 2])
             return packed(s_new), rr[1], rr[2], ddot(s_mid, dd), curl
 
+    # -- the artificial stress and the particle shift (built only for scenes that set them) ------------------
+    if art_stress or shift:
+        if dim == 2:
+            @func
+            def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:
+                """(Rxx, Ryy, Rxy): -eps times the tensile part of the in-plane stress sigma = S - p I (its principal
+                values > 0 kept, the others set to 0, in the principal axes rotated back); 0 in pure compression."""
+                sxx = s[0] - p
+                syy = s[1] - p
+                sxy = s[2]
+                c = scalar(0.5) * (sxx + syy)
+                a = scalar(0.5) * (sxx - syy)
+                rad = wp.sqrt(a * a + sxy * sxy)
+                r1 = scalar(0.0)
+                r2 = scalar(0.0)
+                if c + rad > scalar(0.0):
+                    r1 = -eps * (c + rad)
+                if c - rad > scalar(0.0):
+                    r2 = -eps * (c - rad)
+                # R = (r1 + r2) / 2 I + (r1 - r2) / 2 (n1 n1 - n2 n2), with n1 n1 - n2 n2 = [[a, sxy], [sxy, -a]] / rad
+                k = scalar(0.0)
+                if rad > scalar(0.0):
+                    k = (r1 - r2) / (scalar(2.0) * rad)  # |k| <= eps: the clamp is eps-Lipschitz
+                m = scalar(0.5) * (r1 + r2)
+                return vec3(m + k * a, m - k * a, k * sxy)
+
+            @func
+            def art_dot(r: vec3, g: vec2) -> vec2:
+                """R . g of the stored (Rxx, Ryy, Rxy)."""
+                return vec2(r[0] * g[0] + r[2] * g[1], r[2] * g[0] + r[1] * g[1])
+
+            @func
+            def times_hdim(w: scalar, h: scalar) -> scalar:  # w h^2 (in the order of the 2D module before)
+                return w * h * h
+        else:
+            @func
+            def artificial_stress(s: vec6, p: scalar, eps: scalar) -> vec6:
+                """The 3D R, stored as the deviator (xx, yy, zz, xy, yz, xz): -eps times the tensile part of sigma =
+                S - p I, its principal values and axes from eig3 (sigma is symmetric 3 x 3), R = sum over the tensile
+                principal values s_k of -eps s_k n_k n_k; exactly 0 in pure compression (a sum of zero terms). R is a
+                spectral function of sigma, so it does not depend on the basis eig3 picks in a repeated eigenvalue's
+                plane, and it is continuous where a principal value crosses 0."""
+                q = mat33()
+                d = vec3()
+                wp.eig3(stress_tensor(s, p), q, d)
+                r = mat33()
+                for k in range(3):
+                    if d[k] > scalar(0.0):
+                        col = vec3(q[0, k], q[1, k], q[2, k])
+                        r = r + wp.outer(col, col) * (-eps * d[k])
+                return packed(r)
+
+            @func
+            def art_dot(r: vec6, g: vec3) -> vec3:
+                return sym(r) * g
+
+            @func
+            def times_hdim(w: scalar, h: scalar) -> scalar:  # w h^3
+                return w * h * h * h
+
+        @func
+        def art_on(r: dev_t) -> bool:
+            """R != 0 (some principal stress tensile)."""
+            on = False
+            for k in range(wp.static(3 if dim == 2 else 6)):
+                if r[k] != scalar(0.0):
+                    on = True
+            return on
+
+        @func
+        def dot_in_order(a: vec, b: vec) -> scalar:
+            """a . b summed component by component in order (the 2D module's expression; wp.dot may be fused)."""
+            t = a[0] * b[0]
+            for k in range(1, dim):
+                t = t + a[k] * b[k]
+            return t
+
+        @func
+        def unit_part(d: vec, s: scalar, r: scalar) -> vec:
+            """s d / r component by component ((s d_k) / r, the 2D module's order)."""
+            t = vec()
+            for k in range(dim):
+                t[k] = s * d[k] / r
+            return t
+
+        @kernel
+        def tensile_stress(
+            art_eps: scalar,
+            dev: wp.array(dtype=dev_t),
+            pres: wp.array(dtype=scalar),
+            art_r: wp.array(dtype=dev_t),
+        ):
+            """Each particle's artificial stress R (artificial_stress) from its stress at level n, for forces."""
+            i = wp.tid()
+            art_r[i] = artificial_stress(dev[i], pres[i], art_eps)
+
+        @kernel
+        def shift_positions(
+            # Model:
+            mass: wp.array(dtype=scalar),
+            h: wp.array(dtype=scalar),
+            coef: scalar,
+            scene: wp.array(dtype=int),
+            clock: wp.array(dtype=wp.float64),
+            counters: wp.array(dtype=int),
+            # Data in:
+            x: wp.array(dtype=pos),
+            sound: wp.array(dtype=scalar),
+            vol: wp.array(dtype=scalar),
+            nbr: wp.array2d(dtype=int),
+            count: wp.array(dtype=int),
+            # Data out:
+            shift_dx: wp.array(dtype=vec),
+        ):
+            """The particle shift of this step (shift variant; see the module docstring) at x^n, after choose_dt:
+            dx_i = (1 / m_i) sum_j s_ij e_ij, s_ij = coef c_ij dt^(n+1/2) mu_ij (1 - r / (SHIFT_REACH d_ij))^2,
+            d_ij the mean of the two particles' sizes (particle_size) from their volumes at level n (vol:
+            vol_next); integrate adds it to the drift."""
+            i = wp.tid()
+            s = scene_of(scene, i)
+            if held(clock, counters, s):
+                shift_dx[i] = vec()
+                return
+            dt = scalar(clock[s * N_CLOCK + DT_NEXT])
+            xi = x[i]
+            m_i = mass[i]
+            c_i = sound[i]
+            size_i = particle_size(vol[i], xi, h[i])
+            sv = vec()
+            for k in range(count[i]):
+                j = nbr[k, i]
+                d = rel(xi, x[j])
+                r = wp.length(d)
+                reach = scalar(SHIFT_REACH) * scalar(0.5) * (size_i + particle_size(vol[j], x[j], h[j]))
+                if r < reach and r > scalar(0.0):
+                    q = scalar(1.0) - r / reach
+                    m_j = mass[j]
+                    sij = coef * scalar(0.5) * (c_i + sound[j]) * dt * q * q * (m_i * m_j / (m_i + m_j))
+                    sv = sv + unit_part(d, sij, r)
+            shift_dx[i] = sv / m_i
+    else:
+        artificial_stress = tensile_stress = shift_positions = None
+
     pair_viscosity = make_pair_viscosity(scalar, func, rel, dw_fn, vec, pos, axisym)
 
     @kernel
@@ -617,12 +762,12 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         self_grad: wp.array(dtype=vec),
         nbr: wp.array2d(dtype=int),
         count: wp.array(dtype=int),
-        art_r: wp.array(dtype=vec3),
+        art_r: wp.array(dtype=dev_t),
         # Data out:
         acc: wp.array(dtype=vec),
         edot: wp.array(dtype=scalar),
         av_acc: wp.array(dtype=vec),
-        art_acc: wp.array(dtype=vec2),
+        art_acc: wp.array(dtype=vec),
         art_edot: wp.array(dtype=scalar),
     ):
         """a_m = F_m / m_m, gathered over the neighbours n of m; the viscous heating rate at v^(n-1/2) and the
@@ -651,14 +796,13 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         a = vec()
         heat = scalar(0.0)
         vi = v[i]
-        if wp.static(art_stress):  # the artificial stress of i and its sums (this variant only; 2D)
+        if wp.static(art_stress):  # the artificial stress of i and its sums (this variant only)
             rs_i = art_r[i]
             b_i = bmat[i]
             inv_hi = scalar(1.0) / hi
-            inv_w_dx = scalar(1.0) / w_fn(art_dx, scalar(1.0))  # f_ij = W(r, hb) hb^2 / W(dx / h, 1)
-            on_i = wp.abs(rs_i[0]) + wp.abs(rs_i[1]) + wp.abs(rs_i[2]) > scalar(0.0)
-            qx = scalar(0.0)
-            qy = scalar(0.0)
+            inv_w_dx = scalar(1.0) / w_fn(art_dx, scalar(1.0))  # f_ij = W(r, hb) hb^dim / W(dx / h, 1)
+            on_i = art_on(rs_i)
+            q_art = vec()
             work = scalar(0.0)
         for k in range(count[i]):
             j = nbr[k, i]
@@ -680,31 +824,23 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                 # of the pair seen from j), so the pair's two forces cancel. A pair with R_i = R_j = 0 (both
                 # in compression) adds exactly 0 and is skipped.
                 rs_j = art_r[j]
-                if on_i or wp.abs(rs_j[0]) + wp.abs(rs_j[1]) + wp.abs(rs_j[2]) > scalar(0.0):
-                    g0 = g[0]
-                    g1 = g[1]
+                if on_i or art_on(rs_j):
                     w_ri = w_fn(r, hi)
                     hb = scalar(0.5) * (hi + hj)
                     w_rb = w_ri
                     if hj != hi:
                         w_rb = w_fn(r, hb)
-                    fr = w_rb * hb * hb * inv_w_dx
+                    fr = times_hdim(w_rb, hb) * inv_w_dx
                     fr2 = fr * fr
                     fn = fr2 * fr2  # f^n, n = ART_STRESS_EXPONENT = 4
                     dm = -d  # x_j - x_i
-                    ci = b_i * vec3(scalar(1.0), dm[0] * inv_hi, dm[1] * inv_hi)
-                    wi = w_ri * vol[j] * inv_hi
-                    gi0 = wi * ci[1]
-                    gi1 = wi * ci[2]
-                    fqx = fn * (vol_i * (rs_i[0] * gi0 + rs_i[2] * gi1) - vol_j * (rs_j[0] * g0 + rs_j[2] * g1))
-                    fqy = fn * (vol_i * (rs_i[2] * gi0 + rs_i[1] * gi1) - vol_j * (rs_j[2] * g0 + rs_j[1] * g1))
-                    qx += fqx
-                    qy += fqy
-                    dvij = vi - v[j]
-                    work -= scalar(0.5) * (fqx * dvij[0] + fqy * dvij[1])
+                    gi = tail(b_i * moments(dm * inv_hi)) * (w_ri * vol[j] * inv_hi)  # grad phi_j(x_i)
+                    fq = (vol_i * art_dot(rs_i, gi) - vol_j * art_dot(rs_j, g)) * fn
+                    q_art = q_art + fq
+                    work -= scalar(0.5) * dot_in_order(fq, vi - v[j])
         if wp.static(art_stress):
-            f = f + vec2(qx, qy)
-            art_acc[i] = vec2(qx / m_i, qy / m_i)
+            f = f + q_art
+            art_acc[i] = q_art / m_i
             art_edot[i] = work / m_i
         if wp.static(axisym):  # the hoop stress' force (radial)
             stt = -(s_i[0] + s_i[1]) - p_i
@@ -713,91 +849,6 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         edot[i] = heat
         av_acc[i] = a
 
-    # -- the 2D-only terms: the artificial stress and the particle shift (scene.py refuses them in 3D) ----
-    if dim == 2:
-        @func
-        def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:
-            """(Rxx, Ryy, Rxy): -eps times the tensile part of the in-plane stress sigma = S - p I (its principal
-            values > 0 kept, the others set to 0, in the principal axes rotated back); 0 in pure compression."""
-            sxx = s[0] - p
-            syy = s[1] - p
-            sxy = s[2]
-            c = scalar(0.5) * (sxx + syy)
-            a = scalar(0.5) * (sxx - syy)
-            rad = wp.sqrt(a * a + sxy * sxy)
-            r1 = scalar(0.0)
-            r2 = scalar(0.0)
-            if c + rad > scalar(0.0):
-                r1 = -eps * (c + rad)
-            if c - rad > scalar(0.0):
-                r2 = -eps * (c - rad)
-            # R = (r1 + r2) / 2 I + (r1 - r2) / 2 (n1 n1 - n2 n2), with n1 n1 - n2 n2 = [[a, sxy], [sxy, -a]] / rad
-            k = scalar(0.0)
-            if rad > scalar(0.0):
-                k = (r1 - r2) / (scalar(2.0) * rad)  # |k| <= eps: the clamp is eps-Lipschitz
-            m = scalar(0.5) * (r1 + r2)
-            return vec3(m + k * a, m - k * a, k * sxy)
-
-        @kernel
-        def tensile_stress(
-            art_eps: scalar,
-            dev: wp.array(dtype=vec3),
-            pres: wp.array(dtype=scalar),
-            art_r: wp.array(dtype=vec3),
-        ):
-            """Each particle's artificial stress R (artificial_stress) from its stress at level n, for forces."""
-            i = wp.tid()
-            art_r[i] = artificial_stress(dev[i], pres[i], art_eps)
-
-
-        @kernel
-        def shift_positions(
-            # Model:
-            mass: wp.array(dtype=scalar),
-            h: wp.array(dtype=scalar),
-            coef: scalar,
-            scene: wp.array(dtype=int),
-            clock: wp.array(dtype=wp.float64),
-            counters: wp.array(dtype=int),
-            # Data in:
-            x: wp.array(dtype=wp.vec2d),
-            sound: wp.array(dtype=scalar),
-            vol: wp.array(dtype=scalar),
-            nbr: wp.array2d(dtype=int),
-            count: wp.array(dtype=int),
-            # Data out:
-            shift_dx: wp.array(dtype=vec2),
-        ):
-            """The particle shift of this step (shift variant; see the module docstring) at x^n, after choose_dt:
-            dx_i = (1 / m_i) sum_j s_ij e_ij, s_ij = coef c_ij dt^(n+1/2) mu_ij (1 - r / (SHIFT_REACH d_ij))^2,
-            d_ij = (sqrt(A_i) + sqrt(A_j)) / 2 from the areas A at level n (vol: vol_next); integrate adds it to
-            the drift."""
-            i = wp.tid()
-            s = scene_of(scene, i)
-            if held(clock, counters, s):
-                shift_dx[i] = vec2()
-                return
-            dt = scalar(clock[s * N_CLOCK + DT_NEXT])
-            xi = x[i]
-            m_i = mass[i]
-            c_i = sound[i]
-            size_i = particle_size(vol[i], xi, h[i])
-            sx = scalar(0.0)
-            sy = scalar(0.0)
-            for k in range(count[i]):
-                j = nbr[k, i]
-                d = rel(xi, x[j])
-                r = wp.length(d)
-                reach = scalar(SHIFT_REACH) * scalar(0.5) * (size_i + particle_size(vol[j], x[j], h[j]))
-                if r < reach and r > scalar(0.0):
-                    q = scalar(1.0) - r / reach
-                    m_j = mass[j]
-                    sij = coef * scalar(0.5) * (c_i + sound[j]) * dt * q * q * (m_i * m_j / (m_i + m_j))
-                    sx += sij * d[0] / r
-                    sy += sij * d[1] / r
-            shift_dx[i] = vec2(sx / m_i, sy / m_i)
-    else:
-        artificial_stress = tensile_stress = shift_positions = None
 
     @kernel
     def integrate(
@@ -818,10 +869,10 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
         acc: wp.array(dtype=vec),
         edot: wp.array(dtype=scalar),
         av_acc: wp.array(dtype=vec),
-        art_acc: wp.array(dtype=vec2),
+        art_acc: wp.array(dtype=vec),
         art_edot: wp.array(dtype=scalar),
         vol_next: wp.array(dtype=scalar),
-        shift_dx: wp.array(dtype=vec2),
+        shift_dx: wp.array(dtype=vec),
         meff: wp.array(dtype=scalar),
         # Data in/out:
         vol: wp.array(dtype=scalar),
@@ -889,8 +940,7 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
                 vi = vh
         xi = x[i] + to64(vi) * dt_new
         if wp.static(shift):  # a displacement without a velocity: momentum and energy are not touched
-            sh = shift_dx[i]
-            xi = xi + wp.vec2d(wp.float64(sh[0]), wp.float64(sh[1]))
+            xi = xi + to64(shift_dx[i])
         if wp.static(axisym):
             # the axis is a mirror: a particle that would cross r = 0 is reflected (its ring cannot have r < 0)
             if xi[1] < wp.float64(0.0):

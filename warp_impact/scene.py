@@ -1863,7 +1863,7 @@ def _check_3d(source: str, physics, numerics, materials, used, bodies, boundarie
                                    f'"{names[b]}" (in 3D bodies touch through the penalty pair forces only; the '
                                    f"kinematic correction is {NOT_3D})", physics.contact, path=("contact",))
     with _at(source, "[numerics]"):
-        for key, off in (("artificial_stress", 0.0), ("particle_shift", 0.0), ("sph_inertia", "carried")):
+        for key, off in (("sph_inertia", "carried"),):
             if getattr(numerics, key) != off:
                 raise _Bad(f"{off!r} (the {key.replace('_', ' ')} is {NOT_3D})", getattr(numerics, key),
                            path=(key,))

@@ -90,11 +90,11 @@ class ParticleScratch:
     nbr: wp.array  # int (cap, N) neighbour-major lists
     count: wp.array  # int neighbour counts
     shepard: wp.array = None  # Shepard sum sum_j W_ij A_j (contact: surface particles), empty without contact
-    art_r: wp.array = None  # vec3 artificial stress R (Pa): -eps x the tensile part of the stress; None unless
+    art_r: wp.array = None  # vec3 (3D: vec6, as dev) artificial stress R (Pa): -eps x the tensile part of the stress; None unless
     #                         [numerics] artificial_stress (as art_acc, art_edot)
-    art_acc: wp.array = None  # vec2 artificial-stress part of acc (m/s^2); None unless [numerics] artificial_stress
+    art_acc: wp.array = None  # vec2 (3D: vec3) artificial-stress part of acc (m/s^2); None unless [numerics] artificial_stress
     art_edot: wp.array = None  # its work rate at v^(n-1/2) (W/kg); None unless [numerics] artificial_stress
-    shift_dx: wp.array = None  # vec2 particle shift of the step (m), added to the drift; None unless
+    shift_dx: wp.array = None  # vec2 (3D: vec3) particle shift of the step (m), added to the drift; None unless
     #                            [numerics] particle_shift
 
 
@@ -300,10 +300,10 @@ def build_particles(scene, K, scalar, device, use_temperature, heating, walls, s
         shepard=zeros(scalar) if contact else zeros(scalar, 0),
         scene=zeros(int, 0) if body_scene is None else
         arr(np.asarray(body_scene, dtype=np.int32)[np.concatenate(bids)], int),
-        art_r=zeros(K.vec3) if art_stress else None,
-        art_acc=zeros(K.vec2) if art_stress else None,
+        art_r=zeros(K.dev_t) if art_stress else None,
+        art_acc=zeros(K.vel) if art_stress else None,
         art_edot=zeros(scalar) if art_stress else None,
-        shift_dx=zeros(K.vec2) if shift else None,
+        shift_dx=zeros(K.vel) if shift else None,
     )
 
 
