@@ -468,8 +468,9 @@ def build_sph(scalar, axisym: bool, use_temperature: bool, heating: bool, mixtur
             curl = scalar(2.0) * wp.sqrt(ww[0, 1] * ww[0, 1] + ww[0, 2] * ww[0, 2] + ww[1, 2] * ww[1, 2])
             return packed(s_new), rr[1], rr[2], ddot(s_mid, dd), curl
 
-    # -- the artificial stress and the particle shift (built only for scenes that set them) ------------------
-    if art_stress or shift:
+    # -- the artificial stress and the particle shift: in every 2D module, as before; in 3D only in the variants
+    # of the scenes that set them (their eig3 and loops cost compile time) --------------------------------------
+    if dim == 2 or art_stress or shift:
         if dim == 2:
             @func
             def artificial_stress(s: vec3, p: scalar, eps: scalar) -> vec3:

@@ -224,8 +224,6 @@ def test_free_vibration_of_a_rod(device):
     ('body.0.method="wilkins"', 'key "method"'),
     ('body.0.shape={type="rectangle", origin=[0, 0], size=[1e-3, 1e-3]}', 'key "shape.origin"'),
     ('body.0.velocity=[1.0, 0.0]', 'key "velocity"'),
-    ("numerics.artificial_stress=0.3", 'key "artificial_stress"'),
-    ("numerics.particle_shift=0.1", 'key "particle_shift"'),
     ('numerics.sph_inertia="effective"', 'key "sph_inertia"'),
     ('\n[[boundary]]\ntype = "rigid_wall"\npoint = [0.0, 0.0, 0.0]\nnormal = [1.0, 0.0, 0.0]\nfriction = 0.2\n',
      'key "friction"'),
