@@ -14,6 +14,8 @@ Pass criteria:
   unit thickness and work rate equal the 2D scene's to 1e-10 of the largest (round-off: float64 sums in
   another order, eig3 against the closed form, the 4 x 4 Jacobi inverse against the 3 x 3 inverse), and the z
   force is 0;
+- a slab invariant along z (layers on a symmetry plane): the 3D force is the 2D one times one constant
+  (per particle within 1 % of the largest), measured c = 0.607: the same epsilon gives a weaker term in 3D;
 - pure compression: every particle's force and work rate of the term are exactly 0;
 - the particle shift keeps the centre of mass to 1e-12 (float64) and changes positions only: the velocities,
   energies and volumes of the step are bit for bit those of the step without it (coef = 0);
@@ -157,6 +159,54 @@ def test_3d_term_equals_the_2d_one_on_a_repeated_plane(device):
         assert np.abs(f3[sl, :2] - f2).max() < 1e-10 * np.abs(f2).max(), k
         assert np.abs(w3[sl] - w2).max() < 1e-10 * np.abs(w2).max(), k
         assert np.abs(f3[sl, 2]).max() < 1e-10 * np.abs(f2).max(), k  # no z force: the plane is alone
+
+
+def test_3d_term_on_a_slab_invariant_along_z_is_the_2d_one_scaled(device):
+    """The same jittered plane as 8 layers on the symmetry plane z = 0 (its mirror images continue the layers:
+    layers 0 to 2 see a neighbourhood invariant along z), a smooth plane-strain stress field with tension: the
+    layers' forces agree with each other to round-off and have no z part; the 3D artificial-stress force per unit
+    thickness is the 2D one times one constant c, per particle within 1 % of the largest force. c is not 1: in 3D
+    a pair's weight f_ij^4 also counts the off-plane neighbours, at larger distances, so the same epsilon gives a
+    weaker term (measured c = 0.607, per particle within 0.43 %; the corrected stress force of the same slab is
+    within 3.1 % of the 2D one)."""
+    rng = np.random.default_rng(7)
+    nx, ny, layers = 8, 6, 8
+    s2 = Solver(block(lx=nx * SP, ly=ny * SP, spacing=SP).numerics(artificial_stress=EPS).resolved(), device,
+                use_graph=False)
+    plane = '\n[[boundary]]\ntype = "symmetry"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\n'
+    s3 = Solver(box3(lx=nx * SP, ly=ny * SP, lz=layers * SP, spacing=SP, extra=plane, overrides=BOTH), device,
+                use_graph=False)
+    n = s2.p.n
+    x2 = s2.p.x.numpy() + rng.uniform(-0.25, 0.25, (n, 2)) * SP
+    u = x2 / (nx * SP)
+    dev2 = np.column_stack([1e8 * np.sin(3 * u[:, 0]), -5e7 * np.cos(2 * u[:, 1]), 3e7 * u[:, 0] * u[:, 1]])
+    pres = -1e8 * (1 + 0.5 * u[:, 0])  # tension
+    x3 = np.zeros((layers * n, 3))
+    dev3 = np.zeros((layers * n, 6))
+    for k in range(layers):
+        sl = slice(k * n, (k + 1) * n)
+        x3[sl, :2], x3[sl, 2] = x2, (0.5 + k) * SP
+        dev3[sl, [0, 1, 3]] = dev2
+        dev3[sl, 2] = -(dev2[:, 0] + dev2[:, 1])
+    for s, x, dev, pr in ((s2, x2, dev2, pres), (s3, x3, dev3, np.tile(pres, layers))):
+        s.p.x.assign(x)
+        s.prime()
+        s.p.dev.assign(dev)
+        s.p.pres.assign(pr)
+        if s.mirror is not None:
+            s.stage("sph_mirror_stress").launch()  # the images' stress: the layers below z = 0
+        s.stage("sph_forces").launch()
+    f2 = s2.p.art_acc.numpy() * s2.p.mass.numpy()[:, None]
+    f3 = s3.p.art_acc.numpy() * s3.p.mass.numpy()[:, None] / SP  # per unit thickness
+    big = np.abs(f2).max()
+    assert big > 0
+    for k in (1, 2):  # translational symmetry along z: round-off
+        assert np.abs(f3[k * n:(k + 1) * n] - f3[:n]).max() < 1e-12 * big, k
+    assert np.abs(f3[:3 * n, 2]).max() < 1e-12 * big
+    c = (f3[:n, :2] * f2).sum() / (f2 * f2).sum()
+    print("c", c, "per-particle deviation", np.abs(f3[:n, :2] - c * f2).max() / big)
+    assert 0.55 < c < 0.65, c  # regression bound around the measured 0.607 (the off-plane pairs' weights)
+    assert np.abs(f3[:n, :2] - c * f2).max() < 0.01 * big  # pass criterion (docstring): one constant
 
 
 def test_3d_artificial_stress_is_zero_in_pure_compression(device):
