@@ -22,6 +22,8 @@
 #   coating3d  scenarios/coating_buildup_3d.toml (50 copper particles in 3D, 3.6e5 SPH particles; COUNT: fewer, the
 #            end time 40 ns after the last arrival) on cuda:0, frames off: the deposit numbers (JSON), summary.json,
 #            history.csv and the figures deposit.png / energy.png (docs/coating.md: 3D; GPU, not run yet)
+#   art3d    tests/test_art_shift_3d.py and test_artificial_stress.py on cuda:0, then tools/sphere_wall_3d.py with
+#            numerics.artificial_stress at EPS (default "0.2 0.3") at ACROSS (default 24) across R (GPU, not run yet)
 #   three_d  tests/test_sph3d.py, test_conduction3d.py, test_stages.py on cuda:0 (3D: one SPH factory, conduction)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
@@ -145,6 +147,18 @@ PY
     T "$budget" python3 -m pytest "$REPO/tests/test_sph3d.py" "$REPO/tests/test_conduction3d.py" \
       "$REPO/tests/test_stages.py" -q -p no:cacheprovider -rfE > "$out/three_d.txt" 2>&1
     tail -5 "$out/three_d.txt"; grep -E "^(FAILED|ERROR)" "$out/three_d.txt" | head -20
+    ;;
+  art3d)  # GPU, not run yet: the 3D artificial stress and particle shift on CUDA (tests), then the sphere on the wall
+    # with the artificial stress at EPS (default "0.2 0.3") at ACROSS (default 24) across R
+    WARP_IMPACT_TEST_DEVICES=$dev T 120 python3 -m pytest "$REPO/tests/test_art_shift_3d.py" \
+      "$REPO/tests/test_artificial_stress.py" -q -p no:cacheprovider -rfE > "$out/art3d_tests.txt" 2>&1
+    tail -5 "$out/art3d_tests.txt"; grep -E "^(FAILED|ERROR)" "$out/art3d_tests.txt" | head -20
+    for e in ${EPS:-0.2 0.3}; do
+      T $(( (budget - 120) / 2 )) python3 "$REPO/tools/sphere_wall_3d.py" --device $dev --across ${ACROSS:-24} \
+        --set numerics.artificial_stress=$e --json "$out/sphere_wall_3d_as$e.json" --markdown \
+        > "$out/sphere_wall_3d_as$e.md" 2> "$out/sphere_wall_3d_as$e.log"
+      cat "$out/sphere_wall_3d_as$e.md"; grep -v "^Module" "$out/sphere_wall_3d_as$e.log" | tail -3 | cut -c1-400
+    done
     ;;
   coating3d)  # GPU, not run yet: the 3D coating; history.csv is written as it goes (what a cut-off run reached)
     n=${COUNT:-50}; end=$(python3 -c "print(repr(($n - 1) * 10e-9 + 40e-9))")
