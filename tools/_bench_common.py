@@ -143,26 +143,27 @@ def neighbour_capacity(h_factor: float) -> int:
 
 
 def cell_stats(x, cell: float):
-    """(occupied cells, mean candidates per particle) of a square cell grid of size `cell`.
+    """(occupied cells, mean candidates per particle) of a square (cubic in 3D) cell grid of size `cell`.
 
-    Candidates of particle i: the particles of the 3x3 cells around its own cell (itself
+    Candidates of particle i: the particles of the 3x3 (3x3x3) cells around its own cell (itself
     included), what the cell-list fill examines; hash collisions (rare with >= 2n buckets)
     are ignored.
     """
+    import itertools
+
     import numpy as np
 
     c = np.floor(np.asarray(x, dtype=np.float64) / cell).astype(np.int64)
     c -= c.min(axis=0) - 1
-    stride = int(c[:, 1].max()) + 2
-    key = c[:, 0] * stride + c[:, 1]
+    strides = np.cumprod([1] + [int(c[:, k].max()) + 2 for k in range(c.shape[1] - 1, 0, -1)])[::-1]
+    key = c @ strides
     cells, occ = np.unique(key, return_counts=True)
     total = 0
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            q = cells + dx * stride + dy
-            pos = np.clip(np.searchsorted(cells, q), 0, len(cells) - 1)
-            hit = cells[pos] == q
-            total += int((occ * np.where(hit, occ[pos], 0)).sum())
+    for d in itertools.product((-1, 0, 1), repeat=c.shape[1]):
+        q = cells + int(np.dot(d, strides))
+        pos = np.clip(np.searchsorted(cells, q), 0, len(cells) - 1)
+        hit = cells[pos] == q
+        total += int((occ * np.where(hit, occ[pos], 0)).sum())
     return int(len(cells)), total / len(x)
 
 

@@ -1,7 +1,7 @@
 """Throughput of the full elastic-plastic SPH step: particle-steps/s and memory bandwidth.
 
     python tools/bench_sph.py [--sizes 1e4,1e5,1e6,4e6] [--precision float32,float64]
-                              [--device cpu|cuda:0] [--geometry axisymmetric|plane_strain]
+                              [--device cpu|cuda:0] [--geometry axisymmetric|plane_strain|3d]
                               [--flow upsetting|impact] [--artificial-stress EPS] [--particle-shift K]
                               [--skin 0,0.2]
                               [--min-time 1.0] [--ncu [--ncu-steps 3]]
@@ -145,7 +145,8 @@ def block_builder(n: int, precision: str, geometry: str, device: str, art_stress
                   skin: float = 0.0):
     """The benchmark's scene (a warp_impact.Scene): a square block of ~n particles moving onto a rigid wall at
     x = 0; and the block's side (m)."""
-    side = max(4, round(math.sqrt(n)))
+    three = geometry == "3d"
+    side = max(4, round(n ** (1.0 / 3.0) if three else math.sqrt(n)))
     s = wi.Scene(f"bench_sph_{n}", geometry=geometry, end_time=1.0,  # s: never reached by the benchmark
                  precision=precision, device=device, cfl=0.3)
     s.physics(strength=True, thermal=False, contact="auto")
@@ -155,9 +156,12 @@ def block_builder(n: int, precision: str, geometry: str, device: str, art_stress
                **({"neighbour_skin": float(skin)} if skin else {}))  # (an older tree of bench_ab.py has no key)
     s.material("steel", source="steel of the Taylor test (Wilkins & Guinan 1973); EOS Steinberg (1996) stainless "
                "steel 304", **bc.TAYLOR_STEEL, strength={"type": "perfectly_plastic", "yield_stress": YIELD})
-    s.body("block", material="steel", method="sph", shape=bc.rect(0.0, 0.0, side * SPACING, side * SPACING),
-           spacing=SPACING, velocity=[-SPEED, 0.0], temperature=293.0)
-    s.boundary("rigid_wall", point=[0.0, 0.0], normal=[1.0, 0.0])
+    L = side * SPACING
+    shape = {"type": "box", "origin": [0.0, 0.0, 0.0], "size": [L, L, L]} if three else bc.rect(0.0, 0.0, L, L)
+    zero = [0.0] * (3 if three else 2)
+    s.body("block", material="steel", method="sph", shape=shape, spacing=SPACING,
+           velocity=[-SPEED] + zero[1:], temperature=293.0)
+    s.boundary("rigid_wall", point=zero, normal=[1.0] + zero[1:])
     return s, side * SPACING
 
 
@@ -169,14 +173,18 @@ def block_scene(n: int, precision: str, geometry: str, device: str, art_stress: 
 
 
 def set_upsetting(solver: Solver, side: float, axisym: bool):
-    """Homogeneous isochoric compression against the wall, deviator on the yield surface."""
+    """Homogeneous isochoric compression against the wall, deviator on the yield surface. 3D (x the axis): v =
+    rate (-x, y / 2, z / 2), S = Y (-2/3, 1/3, 1/3, 0, 0, 0) (Sxx, Syy, Szz, Sxy, Syz, Sxz), as in axisymmetry."""
     p = solver.p
     x = p.x.numpy()
     rate = SPEED / side
     v = np.empty_like(x)
     v[:, 0] = -rate * x[:, 0]
-    v[:, 1] = rate * x[:, 1] * (0.5 if axisym else 1.0)
-    if axisym:
+    three = x.shape[1] == 3
+    v[:, 1:] = rate * x[:, 1:] * (0.5 if axisym or three else 1.0)
+    if three:
+        s = YIELD * np.array([-2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0])
+    elif axisym:
         s = YIELD * np.array([-2.0 / 3.0, 1.0 / 3.0, 0.0])
     else:
         s = YIELD / math.sqrt(3.0) * np.array([-1.0, 1.0, 0.0])
@@ -323,7 +331,8 @@ def run_case(n_req: int, precision: str, geometry: str, device: str, flow: str, 
     count = p.count.numpy()
     mean_nbr = float(count.mean())
     occupied, candidates = bc.cell_stats(p.x.numpy(), float(p.radius.numpy().max()))
-    hand, hand_nr = hand_bytes_model(solver, mean_nbr, occupied, candidates)
+    three = geometry == "3d"  # the hand model is the 2D kernels' (vec2d positions): 3D reports the computed one
+    hand, hand_nr = (None, None) if three else hand_bytes_model(solver, mean_nbr, occupied, candidates)
     taken = solver.steps() - steps0
     builds = n_builds(solver) - builds0
     fault = int(counters[ks.FAULT])
@@ -351,14 +360,15 @@ def run_case(n_req: int, precision: str, geometry: str, device: str, flow: str, 
         "seconds_per_step": seconds / k,
         "mean_neighbours": mean_nbr,
         "bytes_per_step": bytes_step,
-        "bytes_per_step_hand": sum(hand.values()),
+        "bytes_per_step_hand": None if three else sum(hand.values()),
         "bandwidth_GBps": bw / 1e9,
         "bandwidth_fraction": (bw / peak) if peak else "unknown",
         "bytes_per_step_no_reuse": bytes_nr,
-        "bytes_per_step_no_reuse_hand": sum(hand_nr.values()),
+        "bytes_per_step_no_reuse_hand": None if three else sum(hand_nr.values()),
         "bytes_per_particle_step": bytes_step / p.n,
-        "bytes_per_particle_step_hand": sum(hand.values()) / p.n,
-        "bytes_by_kernel": model_comparison(traffic, hand, p.n),
+        "bytes_per_particle_step_hand": None if three else sum(hand.values()) / p.n,
+        "bytes_by_kernel": ({k: v / p.n for k, v in traffic.per_kernel().items()} if three else
+                            model_comparison(traffic, hand, p.n)),
         "bytes_by_array": {k: v["arrays"] for k, v in report.items()},
         "o1_arrays": {k: v["o1"] for k, v in report.items() if v["o1"]},
         "plastic_fraction": float(np.mean(eps1 > eps0)),
@@ -387,7 +397,8 @@ def main(argv=None):
                                     "1e4,1e5,1e6,4e6 on CUDA)")
     ap.add_argument("--precision", default="float32,float64", help="float32,float64 (default both)")
     ap.add_argument("--device", default="auto", help="cpu | cuda:0 (default: cuda:0 when present)")
-    ap.add_argument("--geometry", default="axisymmetric", choices=["axisymmetric", "plane_strain"])
+    ap.add_argument("--geometry", default="axisymmetric", choices=["axisymmetric", "plane_strain", "3d"],
+                    help="3d: a cube of N particles (side round(N^(1/3))) on a wall (issue 19's figure)")
     ap.add_argument("--flow", default="upsetting", choices=["upsetting", "impact"],
                     help="upsetting: the whole block in plastic flow (default); impact: the scene as written")
     ap.add_argument("--artificial-stress", type=float, default=0.0,

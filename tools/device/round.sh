@@ -22,6 +22,8 @@
 #   coating3d  scenarios/coating_buildup_3d.toml (50 copper particles in 3D, 3.6e5 SPH particles; COUNT: fewer, the
 #            end time 40 ns after the last arrival) on cuda:0, frames off: the deposit numbers (JSON), summary.json,
 #            history.csv and the figures deposit.png / energy.png (docs/coating.md: 3D; GPU, not run yet)
+#   bench3d  bench_sph.py --geometry 3d: the 3D corrected elastic-plastic step at 1e6, 8e6, 1e7 particles in float32
+#            and 1e6 in float64 (issue 19: >= 5e8 particle-steps/s at 8e6 float32 on one H100; 1e7 fits)
 #   three_d  tests/test_sph3d.py, test_conduction3d.py, test_stages.py on cuda:0 (3D: one SPH factory, conduction)
 #   bytes    bench_sph.py --ncu (1e6 particles, float32 and float64): the computed bytes model beside the DRAM
 #            bytes Nsight Compute measures ("not available" without ncu; BYTES_SIZES: other sizes)
@@ -141,6 +143,14 @@ print(f"angle {sys.argv[2]}: counts {d.get('counts')} steps {d.get('steps')} wal
       f"y {p.get('y_min')}..{p.get('y_max')} z ..{p.get('z_max')} momentum {p.get('momentum')} mass {p.get('mass')}")
 PY
     done
+    ;;
+  bench3d)  # the 3D step's throughput (bench_sph.py --geometry 3d); the JSON's headline numbers printed
+    T 360 python3 "$REPO/tools/bench_sph.py" --device $dev --geometry 3d --sizes ${SIZES3D:-1e6,8e6,1e7} \
+      --precision float32 --out "$out/bench_sph_3d_f32.json" > /dev/null 2> "$out/bench_sph_3d_f32.log"
+    T 120 python3 "$REPO/tools/bench_sph.py" --device $dev --geometry 3d --sizes 1e6 --precision float64 \
+      --out "$out/bench_sph_3d_f64.json" > /dev/null 2> "$out/bench_sph_3d_f64.log"
+    grep -h "N=" "$out"/bench_sph_3d_*.log
+    ;;
   three_d)  # geometry = "3d" on CUDA: the one SPH factory (build_sph(dim=3)), 3D conduction, initial and fixed regions
     T "$budget" python3 -m pytest "$REPO/tests/test_sph3d.py" "$REPO/tests/test_conduction3d.py" \
       "$REPO/tests/test_stages.py" -q -p no:cacheprovider -rfE > "$out/three_d.txt" 2>&1
