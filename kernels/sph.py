@@ -57,7 +57,8 @@ Artificial stress (``artificial_stress``: built only for scenes that set [numeri
 clump and the body tears apart along particle rows), after Monaghan, "SPH without a tensile
 instability", J. Comput. Phys. 159 (2000) 290, and Gray, Monaghan & Swift, "SPH elastic dynamics",
 Comput. Methods Appl. Mech. Engrg. 190 (2001) 6641 (who used epsilon = 0.3, n = 4). Per particle
-(tensile_stress, before forces) the in-plane stress sigma = S - P I is taken to its principal axes; each
+(tensile_stress, before forces) the in-plane stress sigma = S - P I (3D: the full stress, its axes from wp.eig3;
+R stored as the deviator) is taken to its principal axes; each
 principal value that is tensile (> 0) gives R^a = -epsilon sigma^a, a compressive one 0, and R is
 rotated back (R is in stress units here: Monaghan's R / rho^2 times the masses is V_i V_j R of this
 form). The hoop stress of axisymmetry has no pairwise term, so no tensile instability and no R. The pair
@@ -69,7 +70,8 @@ self term is minus the sum of the neighbours' gradients), and f_ij = f_ji, so ea
 equal and opposite: momentum is conserved to round-off. f grows as particles approach (f = 1 at the
 initial spacing), so the repulsion acts where tension pulls particles into clumps; a pair of two
 particles in compression (R = 0) is skipped. Besides, in a smooth tensile field the term acts as an
-extra stress of about -0.53 epsilon sigma on a lattice of this kernel at h = 1.3 spacing (docs/methods.md: artificial stress). The
+extra stress of about -0.53 epsilon sigma on a lattice of this kernel at h = 1.3 spacing (docs/methods.md: artificial stress;
+in 3D the same epsilon acts 0.61 times as strongly: tests/test_art_shift_3d.py). The
 term is not conjugate to a strain rate, so its work enters the internal energy pair by pair, as the
 viscosity's does: m_i de_i/dt = -1/2 sum_j F_ij . (v_i - v_j), at the time-centred velocity of the kick
 (integrate), so that the kinetic energy the term changes and the internal energy it changes cancel to
@@ -83,7 +85,7 @@ proportional to a signal speed times dt), in a truncated, pairwise-symmetric for
 adds to x_i
     dx_i = (1 / m_i) sum_j s_ij e_ij,   s_ij = k c_ij dt mu_ij (1 - r_ij / (a d_ij))^2  for r_ij < a d_ij,
 e_ij the unit vector from j to i, mu_ij = m_i m_j / (m_i + m_j), c_ij the mean sound speed, d_ij the mean
-size of the two particles (the side sqrt(A) of a particle's area A: its volume, V / (2 pi r) in
+size of the two particles (the side sqrt(A) of a particle's area A (3D: V^(1/3)): its volume, V / (2 pi r) in
 axisymmetry, r floored at AXIS_FLOOR h), a = SHIFT_REACH = 0.75 and k the key. s_ij = s_ji, so
 sum_i m_i dx_i = 0: the centre of mass is kept exactly; velocities are not touched, so momentum is kept
 exactly and the shift neither adds nor removes kinetic or internal energy (a particle carries its volume,

@@ -17,6 +17,9 @@ Pass criteria:
 - a slab invariant along z (layers on a symmetry plane): the 3D force is the 2D one times one constant
   (per particle within 1 % of the largest), measured c = 0.607: the same epsilon gives a weaker term in 3D;
 - pure compression: every particle's force and work rate of the term are exactly 0;
+- energy over a run: a cube set expanding goes into tension and vibrates (20 synchronised stops): each step the
+  term's internal-energy rate balances its power (1e-12), it does work (> 1 % of E0), and the total energy
+  drifts as without it (less than 1.5 times, the difference below 2 % of the work);
 - the particle shift keeps the centre of mass to 1e-12 (float64) and changes positions only: the velocities,
   energies and volumes of the step are bit for bit those of the step without it (coef = 0);
 - symmetry planes: a quarter model with both terms on follows the full model's quarter to round-off (the
@@ -298,3 +301,61 @@ def test_3d_scene_with_both_terms_loads_and_builds_one_variant(device):
     assert s.p.art_r.dtype == s.K.vec6 and s.p.art_acc.dtype == s.K.vec3 and s.p.shift_dx.dtype == s.K.vec3
     plain = Solver(box3(), device)
     assert plain.p.art_r is None and plain.p.shift_dx is None and not plain.K.module.endswith("_sh")
+
+
+def vibrate3(device, eps, stops=20, every=1.25e-7):
+    """An elastic cube set expanding (v = 4 m/s (x - centre) / half-size along each axis): it goes into tension
+    and vibrates; eps the artificial stress (the same kernels, eps = 0: none; the shift off), stepped as
+    Solver.advance_to does through `stops` stops `every` s apart (velocities synchronised there). Returns (the
+    largest |E - E0| / E0 at the stops, the largest |accumulated work of the term| / E0, the largest relative
+    residual of its per-step balance sum m (e_dot + a . v) = 0)."""
+    s = Solver(box3(overrides=BOTH), device, use_graph=False)
+    s.sph_params.art_eps = s.scalar(eps)
+    s.sph_params.coef = s.scalar(0.0)
+    x = s.p.x.numpy()
+    c = x.mean(axis=0)
+    s.p.v.assign(4.0 * (x - c) / np.abs(x - c).max(axis=0))
+    s.prime()
+    m = s.p.mass.numpy()
+
+    def total():
+        v = s.p.v.numpy()
+        return float((0.5 * m * (v * v).sum(1)).sum() + (m * s.p.energy.numpy()).sum())
+
+    e0 = total()
+    drift = work = worst = balance = 0.0
+    for k in range(1, stops + 1):
+        clock = s.clock.numpy()
+        clock[ks.T_STOP] = k * every
+        s.clock.assign(clock)
+        while True:
+            clock = s.clock.numpy()
+            if clock[ks.T_NOW] >= k * every and clock[ks.DT_HALF] == 0.0:
+                break
+            dt_half = float(clock[ks.DT_HALF])
+            v_old = s.p.v.numpy().copy()  # v^(n-1/2), which forces reads
+            s.step()
+            power = m * (s.p.art_acc.numpy() * v_old).sum(1)
+            if np.abs(power).sum() > 0:
+                balance = max(balance, abs((m * s.p.art_edot.numpy() + power).sum()) / np.abs(power).sum())
+            kick = 0.5 * (dt_half + float(s.clock.numpy()[ks.DT_NEXT]))
+            de = (s.p.art_edot.numpy() - 0.5 * (s.p.art_acc.numpy() * s.p.acc.numpy()).sum(1) * kick) * kick
+            work += float((m * de).sum())
+            worst = max(worst, abs(work))
+        drift = max(drift, abs(total() - e0))
+    return drift / e0, worst / e0, balance
+
+
+def test_3d_artificial_stress_keeps_the_total_energy(device):
+    """As tests/test_artificial_stress.py in 2D: each step the term's internal-energy rate balances its power
+    (1e-12); it does work (> 1 % of E0), and the total energy drifts by less than 1.5 times the same run
+    without it (the leapfrog's O(dt^2) at the stops: 9.6e-3 of E0 on this 6^3 cube, with and without), the two
+    drifts differing by less than 2 % of that work (without its energy term the total would move by the work).
+    Measured: work 0.106 of E0, drifts 9.634e-3 and 9.609e-3 (a difference of 2.4e-4 of the work)."""
+    drift, work, balance = vibrate3(device, EPS)
+    drift_off, work_off, _ = vibrate3(device, 0.0)
+    print("drift", drift, "work", work, "balance", balance, "drift without", drift_off)
+    assert work_off == 0.0
+    assert balance < 1e-12, balance  # pass criterion: round-off
+    assert work > 0.01, work
+    assert drift < 1.5 * drift_off and abs(drift - drift_off) < 0.02 * work, (drift, drift_off, work)
