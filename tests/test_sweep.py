@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import os
 import re
 import subprocess
@@ -192,6 +193,11 @@ def test_the_example_sweeps_are_valid():
     assert sw.cases[-1].params["body.p.velocity"] == [-400.0, 0.0]
     sw = load_sweep(root / "sweep_substrate.toml")
     assert len(sw.cases) == 4 and (sw.particle, sw.substrate) == ("p", "s")
+    sw = load_sweep(root / "sweep_oblique.toml")  # 0-60 degrees: the tangential speed 500 sin(theta)
+    speeds = [c.scene.bodies[0].velocity for c in sw.cases]
+    assert len(sw.cases) == 5 and sw.normal == [0.0, 1.0, 0.0]
+    assert all(abs(math.hypot(*v) - 500.0) < 1e-3 for v in speeds)  # the scene's 500 m/s (4 decimals given)
+    assert [round(math.degrees(math.atan2(v[0], -v[1]))) for v in speeds] == [0, 15, 30, 45, 60]
 
 
 def test_workers_and_scheduler_exclude_each_other(tmp_path):
