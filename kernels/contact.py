@@ -70,6 +70,7 @@ Corner treatment (per pair):
 """
 
 import functools
+from typing import Any
 
 import warp as wp
 
@@ -85,6 +86,17 @@ NORMAL_REACH = 3.5  # neighbours within 1.75 spacings weigh in the normal, (1 - 
 # the face next to a corner keeps the face's normal exactly: its neighbours two spacings away do not count)
 NORMAL_MIN_OFFSET = 0.3  # the neighbours' weighted centroid must lie this far (r) inside: else no normal
 PLANE_REACH = 3.0  # neighbours within 1.5 spacings: the plane's support, the cover test
+
+
+@wp.func(module="warp_impact_contact_spring")
+def pair_spring(d: Any, dist: wp.float64, d0: wp.float64, ki: wp.float64, kj: wp.float64):
+    """The penalty pair of two overlapping particles (2D disks or 3D spheres) at distance dist < d0 along d =
+    x_i - x_j: (the force on i, k_ij d, its half of the potential k_ij delta^2 / 2, k_ij), k_ij = k_i k_j /
+    (k_i + k_j) (the two half-layers in series), delta = d0 - dist. The same floating-point operations from
+    either side: the pair's forces are equal and opposite to the bit."""
+    k = ki * kj / (ki + kj)
+    delta = d0 - dist
+    return d * (k * delta / dist), wp.float64(0.25) * k * delta * delta, k
 
 
 @functools.cache
@@ -779,11 +791,9 @@ def build_contact(scalar):
             dist = wp.length(d)
             d0 = ri + f64(radius[j])
             if dist < d0 and dist > f64(0.0):
-                kj = f64(stiffness[j])
-                k = ki * kj / (ki + kj)
-                delta = d0 - dist
-                f = f + d * (k * delta / dist)
-                e = e + f64(0.25) * k * delta * delta
+                df, de, k = pair_spring(d, dist, d0, ki, f64(stiffness[j]))
+                f = f + df
+                e = e + de
         return f, e
 
     @func

@@ -1,6 +1,6 @@
 """Penalty contact between SPH bodies in 3D ([scene] geometry = "3d", [[contact]] normal = "penalty").
 
-The 2D penalty pair potential (kernels/contact.py: penalty_sum) between the particles' spheres (radius half a
+The 2D penalty pair potential (kernels/contact.py: pair_spring, shared) between the particles' spheres (radius half a
 spacing): for particles i, j of two bodies of a penalty pair whose spheres overlap by
 delta = r_i + r_j - |x_i - x_j| > 0, the potential k_ij delta^2 / 2 and the central force k_ij delta along
 x_i - x_j, k_ij = k_i k_j / (k_i + k_j) (warp_impact/contact.py: ContactSet3D). A central pair force, the same
@@ -19,6 +19,7 @@ import warp as wp
 
 from . import module_decorators
 from .clock import DT_CAND, N_CLOCK, clear_row, held, scene_of
+from .contact import pair_spring
 
 # The penalty's time-step candidate: omega_i dt <= PENALTY_OMEGA_DT x cfl (the leapfrog is stable for
 # omega dt < 2; docs/methods.md: 3D contact)
@@ -60,11 +61,9 @@ def build_contact3d(scalar):
             dist = wp.length(d)
             d0 = ri + f64(half_spacing[jr])
             if dist < d0 and dist > f64(0.0):
-                kj = f64(stiffness[jr])
-                k = ki * kj / (ki + kj)
-                delta = d0 - dist
-                f = f + d * (k * delta / dist)
-                e = e + f64(0.25) * k * delta * delta
+                df, de, k = pair_spring(d, dist, d0, ki, f64(stiffness[jr]))
+                f = f + df
+                e = e + de
                 w2 = w2 + k * (f64(1.0) / mi + f64(1.0) / wp.sqrt(mi * f64(mass[jr])))
         return f, e, w2
 
