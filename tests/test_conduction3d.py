@@ -77,7 +77,8 @@ def test_the_3d_rate_matrix_conserves_dissipates_and_sets_the_explicit_limit(dev
     assert np.linalg.eigvalsh(0.5 * (a + a.T)).max() < 1e-13 * scale
     lam = np.linalg.eigvals(a / (s.p.mass.numpy() * CP)[:, None])
     h = float(s.p.h.numpy()[0])
-    assert np.abs(lam.imag).max() < 1e-9 * np.abs(lam).max()
+    assert np.abs(lam.imag).max() < 1e-9 * np.abs(lam).max()  # real up to the eigen-solver's round-off
+    # the explicit step's stability: |lambda| dt < 2 with dt = SPH_STABILITY h^2 / alpha (physics of the scheme)
     assert kt.SPH_STABILITY * np.abs(lam).max() * h * h / ALPHA < 2.0
 
 

@@ -145,7 +145,7 @@ def test_sphere_rebounds_from_block_with_its_energy(device):
     the 2D penalty SPH bars of tests/test_contact.py keep it within the same 0.1 %)."""
     err, t = rebound_energy(0.3, device=device)
     assert t[0, kc.TOT_PY] > 0.0  # rebounded
-    assert abs(err) < 1e-3, err  # criterion (docstring)
+    assert abs(err) < 1e-3, err  # regression bound: the 2D penalty bars' 0.1 % (measured +1.9e-4)
 
 
 @pytest.mark.xfail(strict=True, reason="the energy error does not fall as dt^2: measured +1.94e-4 at cfl 0.3 and "
@@ -275,7 +275,7 @@ def test_slab_matches_plane_strain_bars(device):
     within 0.1 % (measured +2.8e-4 and +2.5e-4)."""
     v2, e2 = bars_2d_3d(2, device=device)
     v3, e3 = bars_2d_3d(3, device=device)
-    assert abs(e2) < 1e-3 and abs(e3) < 1e-3, (e2, e3)
+    assert abs(e2) < 1e-3 and abs(e3) < 1e-3, (e2, e3)  # regression bound (measured +2.8e-4, +2.5e-4)
     assert np.abs(v3 - v2).max() < 0.01 * 20.0, (v2, v3)
 
 

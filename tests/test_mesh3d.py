@@ -52,7 +52,7 @@ def test_a_box_mesh_gives_the_box_lattice_once(tmp_path, split):
     ref = box_lattice(lo, hi, s)
     assert len(x) == len(ref) == 8 * 8 * 4
     key = lambda a: a[np.lexsort(np.round(a / s * 2).T)]  # noqa: E731
-    assert np.abs(key(x) - key(ref)).max() < 1e-12 * 1e-3
+    assert np.abs(key(x) - key(ref)).max() < 1e-12 * 1e-3  # round-off of the lattice coordinates
 
 
 def test_a_wedge_mesh_keeps_the_points_of_its_triangle(tmp_path):
@@ -66,7 +66,7 @@ def test_a_wedge_mesh_keeps_the_points_of_its_triangle(tmp_path):
     ref = box_lattice(np.zeros(3), np.array([L, L, H]), s)
     ref = ref[ref[:, 0] + ref[:, 1] <= L * (1 + 1e-9)]
     assert len(x) == len(ref)
-    assert np.abs(np.sort(x, axis=0) - np.sort(ref, axis=0)).max() < 1e-15
+    assert np.abs(np.sort(x, axis=0) - np.sort(ref, axis=0)).max() < 1e-15  # round-off (coordinates ~1e-3 m)
 
 
 SCENE = """
@@ -116,8 +116,8 @@ def test_a_mesh_body_moves_as_the_same_box(tmp_path, device):
         runs.append((s.p.x.numpy(), s.p.v.numpy()))
     (xm, vm), (xb, vb) = runs
     assert xm.shape == xb.shape == (6 * 4 * 4, 3)
-    assert np.abs(xm - xb).max() < 1e-12 * 1.5e-3
-    assert np.abs(vm - vb).max() < 1e-9 * 20.0
+    assert np.abs(xm - xb).max() < 1e-12 * 1.5e-3  # round-off: the same particles, lattice coordinates to 1 ulp
+    assert np.abs(vm - vb).max() < 1e-9 * 20.0  # round-off of the coordinates carried through the forces
     assert np.abs(vb - [30.0, -20.0, 10.0]).max() > 1.0  # it did deform
 
 
