@@ -169,7 +169,7 @@ def test_elastic_stress_of_a_linear_velocity_field(device):
     assert np.abs(dev - want).max() < 1e-9 * np.abs(want).max(), np.abs(dev - want).max()
     vn = p.vol_next.numpy()
     assert np.allclose(vn, vol0 * np.exp(np.trace(L) * dt), rtol=1e-12)  # round-off of the volume update
-    # round-off of K (V0 / V - 1) with V0 / V - 1 ~ 1e-4: relative cancellation ~ 1e-12 of K
+    # round-off of K (V0 / V - 1): the difference of two nearly equal volumes, amplified by the cancellation
     assert np.allclose(p.pres.numpy(), K_BULK * (vol0 / vn - 1.0), rtol=1e-9)
     # second step: pure spin about a general axis, S from the first step
     W = np.array([[0.0, 0.3, -0.5], [-0.3, 0.0, 0.2], [0.5, -0.2, 0.0]]) * 1e4
